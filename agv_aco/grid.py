@@ -99,7 +99,7 @@ class GridMap:
         return self.in_bounds(cell) and not bool(self.occupancy[cell[0], cell[1]])
 
     def free_cells(self) -> list[Cell]:
-        return [(int(r), int(c)) for r, c in zip(*np.nonzero(~self.occupancy))]
+        return [(int(r), int(c)) for r, c in zip(*np.nonzero(~self.occupancy), strict=True)]
 
     def check_cell(self, cell: Cell, what: str = "cell") -> Cell:
         """Return ``cell`` as an int tuple, or raise ValueError naming it if off the map or blocked."""

@@ -1,0 +1,58 @@
+"""Matplotlib figures: the map with paths (like the paper's Figure 7) and convergence curves."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg", force=False)
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from agv_aco.grid import Cell, GridMap  # noqa: E402
+
+
+def draw_map(ax, grid: GridMap, grid_lines: bool = True) -> None:
+    """Obstacles black, free cells white, in the paper's frame (origin lower-left, y up)."""
+    l = grid.cell_size
+    ax.imshow(grid.occupancy, cmap="Greys", vmin=0, vmax=1, origin="upper", interpolation="nearest",
+              extent=(0, grid.width * l, 0, grid.height * l))
+    if grid_lines and max(grid.shape) <= 64:
+        ax.set_xticks(np.arange(0, grid.width * l + 1e-9, l), minor=True)
+        ax.set_yticks(np.arange(0, grid.height * l + 1e-9, l), minor=True)
+        ax.grid(which="minor", color="0.8", linewidth=0.4)
+        ax.tick_params(which="minor", length=0)
+    ax.set_aspect("equal")
+    ax.set_xlim(0, grid.width * l)
+    ax.set_ylim(0, grid.height * l)
+
+
+def plot_paths(grid: GridMap, paths: Mapping[str, Sequence[Cell]], start: Cell | None = None,
+               goal: Cell | None = None, title: str | None = None, ax=None, out: str | os.PathLike | None = None):
+    """Draw the map and each labelled path through its cell centres; save to ``out`` if given."""
+    own = ax is None
+    if own:
+        fig, ax = plt.subplots(figsize=(6, 6))
+    draw_map(ax, grid)
+    styles = ["-", "--", "-.", ":"]
+    for n, (label, path) in enumerate(paths.items()):
+        if len(path) == 0:
+            continue
+        xy = grid.centres(list(path))
+        ax.plot(xy[:, 0], xy[:, 1], styles[n % len(styles)], linewidth=2, label=label)
+    for cell, marker, colour, label in ((start, "o", "tab:green", "start"), (goal, "*", "tab:red", "goal")):
+        if cell is not None:
+            x, y = grid.centre(cell)
+            ax.plot([x], [y], marker, color=colour, markersize=12, label=label)
+    if title:
+        ax.set_title(title)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
+    if own:
+        fig.tight_layout()
+        if out is not None:
+            fig.savefig(out, dpi=120)
+            plt.close(fig)
+        return fig
+    return ax.figure
