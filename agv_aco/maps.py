@@ -7,8 +7,9 @@ characters, optionally separated by spaces or commas; lines starting with ``#`` 
 
 from __future__ import annotations
 
+import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +43,8 @@ class Scenario:
     start: Cell
     goal: Cell
     optimal_length: float
+    #: how far a correct optimal length may differ from the printed one (see ``read_scenarios``)
+    tolerance: float = 1e-6
 
 
 def _read_lines(path: str | os.PathLike) -> list[str]:
@@ -154,12 +157,17 @@ def save_map(grid: GridMap, path: str | os.PathLike) -> None:
 
 
 def read_scenarios(path: str | os.PathLike) -> list[Scenario]:
-    """Read a MovingAI ``.scen`` file (tab or space separated rows after ``version``)."""
+    """Read a MovingAI ``.scen`` file (tab or space separated rows after ``version``).
+
+    Each row's ``tolerance`` follows the file's printed precision: files that print every length with
+    the same number of decimals are fixed-point, the others ``%g`` (six significant digits).
+    """
     lines = _read_lines(path)
     if not lines or not lines[0].lower().startswith("version"):
         raise MapFormatError(path, 1, f"expected 'version 1', found {lines[0]!r}" if lines else
                              "expected 'version 1', found an empty file")
-    out = []
+    out: list[Scenario] = []
+    decimals: list[int] = []
     for n, line in enumerate(lines[1:], start=2):
         if not line.strip():
             continue
@@ -172,8 +180,19 @@ def read_scenarios(path: str | os.PathLike) -> list[Scenario]:
             opt = float(parts[8])
         except ValueError:
             raise MapFormatError(path, n, f"expected integers and a length, found {line!r}") from None
+        text = parts[8].strip()
+        decimals.append(len(text.split(".")[1]) if "." in text else 0)
         out.append(Scenario(b, parts[1], w, h, (sy, sx), (gy, gx), opt))
-    return out
+    fixed = len(set(decimals)) == 1
+    return [replace(sc, tolerance=_tolerance(sc.optimal_length, decimals[0] if fixed else None)) for sc in out]
+
+
+def _tolerance(value: float, fixed_decimals: int | None) -> float:
+    """Printed precision: a fixed number of decimals (half a unit of the last, at least 1e-6), or
+    ``%g``'s six significant digits (one unit of the sixth: the generators rounded sums of sqrt(2))."""
+    if fixed_decimals is not None:
+        return max(0.5 * 10.0 ** -fixed_decimals, 1e-6)
+    return 10.0 ** (math.floor(math.log10(max(value, 1e-12))) - 5)
 
 
 def _connected(occ: np.ndarray, start: Cell, goal: Cell) -> bool:

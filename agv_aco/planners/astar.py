@@ -16,10 +16,16 @@ from agv_aco.grid import DIRECTION_OFFSETS, SQRT2, GridMap
 from agv_aco.moves import DEAD_CORNER_MODES, move_matrix, neighbour_table
 
 
+@numba.njit(cache=True, inline="always")
+def _before(f1, g1, f2, g2):
+    """Heap order: smaller f first; on equal f the larger g (deeper node) first."""
+    return f1 < f2 or (f1 == f2 and g1 > g2)
+
+
 @numba.njit(cache=True)
-def _heap_push(keys, vals, size, key, val):
+def _heap_push(keys, vals, size, f, g, val):
     if size >= keys.shape[0]:
-        nk = np.empty(keys.shape[0] * 2)
+        nk = np.empty((keys.shape[0] * 2, 2))
         nv = np.empty(keys.shape[0] * 2, dtype=np.int64)
         nk[:size] = keys[:size]
         nv[:size] = vals[:size]
@@ -27,12 +33,13 @@ def _heap_push(keys, vals, size, key, val):
     i = size
     while i > 0:
         p = (i - 1) >> 1
-        if keys[p] <= key:
+        if not _before(f, g, keys[p, 0], keys[p, 1]):
             break
         keys[i] = keys[p]
         vals[i] = vals[p]
         i = p
-    keys[i] = key
+    keys[i, 0] = f
+    keys[i, 1] = g
     vals[i] = val
     return keys, vals, size + 1
 
@@ -41,21 +48,22 @@ def _heap_push(keys, vals, size, key, val):
 def _heap_pop(keys, vals, size):
     top_v = vals[0]
     size -= 1
-    key, val = keys[size], vals[size]
+    f, g, val = keys[size, 0], keys[size, 1], vals[size]
     i = 0
     while True:
         c = 2 * i + 1
         if c >= size:
             break
-        if c + 1 < size and keys[c + 1] < keys[c]:
+        if c + 1 < size and _before(keys[c + 1, 0], keys[c + 1, 1], keys[c, 0], keys[c, 1]):
             c += 1
-        if keys[c] >= key:
+        if not _before(keys[c, 0], keys[c, 1], f, g):
             break
         keys[i] = keys[c]
         vals[i] = vals[c]
         i = c
     if size > 0:
-        keys[i] = key
+        keys[i, 0] = f
+        keys[i, 1] = g
         vals[i] = val
     return top_v, size
 
@@ -67,11 +75,11 @@ def _search(d, nb, width, start, goal, weight, cell_size):
     g = np.full(n, np.inf)
     parent = np.full(n, -1, dtype=np.int64)
     closed = np.zeros(n, dtype=np.bool_)
-    keys = np.empty(1024)
+    keys = np.empty((1024, 2))
     vals = np.empty(1024, dtype=np.int64)
     gr, gc = goal // width, goal % width
     g[start] = 0.0
-    keys, vals, size = _heap_push(keys, vals, 0, 0.0, start)
+    keys, vals, size = _heap_push(keys, vals, 0, 0.0, 0.0, start)
     expanded = 0
     while size > 0:
         u, size = _heap_pop(keys, vals, size)
@@ -98,7 +106,7 @@ def _search(d, nb, width, start, goal, weight, cell_size):
                     dr = abs(v // width - gr)
                     dc = abs(v % width - gc)
                     h = (max(dr, dc) + (SQRT2 - 1.0) * min(dr, dc)) * cell_size * weight
-                keys, vals, size = _heap_push(keys, vals, size, nd + h, v)
+                keys, vals, size = _heap_push(keys, vals, size, nd + h, nd, v)
     if not closed[goal]:
         return np.empty(0, dtype=np.int64), np.inf, expanded
     count = 1
