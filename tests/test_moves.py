@@ -1,9 +1,9 @@
 import numpy as np
+from helpers import grid_from
 
 from agv_aco.grid import SQRT2
 from agv_aco.moves import allowed_labels, count_removed, move_matrix, step_matrix
 from agv_aco.planners import plan
-from helpers import grid_from
 
 
 def test_step_matrix_eq11_lengths_and_forbidden_grid():
