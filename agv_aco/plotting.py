@@ -56,3 +56,53 @@ def plot_paths(grid: GridMap, paths: Mapping[str, Sequence[Cell]], start: Cell |
             plt.close(fig)
         return fig
     return ax.figure
+
+
+def plot_convergence(series: Mapping[str, np.ndarray], title: str | None = None, optimum: Mapping[str, float] | None = None,
+                     ylabel: str = "best-so-far path length", out: str | os.PathLike | None = None):
+    """Mean over runs of each (runs, iterations) array with a +-1 std band; optional dashed A* optima."""
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for n, (label, arr) in enumerate(series.items()):
+        a = np.asarray(arr, dtype=float)
+        a = np.where(np.isfinite(a), a, np.nan)
+        it = np.arange(1, a.shape[1] + 1)
+        with np.errstate(all="ignore"):
+            m, s = np.nanmean(a, axis=0), np.nanstd(a, axis=0)
+        colour = f"C{n}"
+        ax.plot(it, m, color=colour, linewidth=2, label=f"{label} (mean of {a.shape[0]})")
+        ax.fill_between(it, m - s, m + s, color=colour, alpha=0.2, linewidth=0)
+    for n, (label, value) in enumerate((optimum or {}).items()):
+        ax.axhline(value, color=f"C{n}", linestyle="--", linewidth=1, label=label)
+    ax.set_xlabel("iteration")
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    if out is not None:
+        fig.savefig(out, dpi=120)
+        plt.close(fig)
+    return fig
+
+
+def plot_path_panels(grid: GridMap, panels: Mapping[str, Sequence[Cell]], start: Cell | None = None,
+                     goal: Cell | None = None, out: str | os.PathLike | None = None):
+    """One map panel per labelled path, side by side (like the paper's Figure 7 (a) and (b))."""
+    n = max(1, len(panels))
+    fig, axes = plt.subplots(1, n, figsize=(5.2 * n, 5.4), squeeze=False)
+    for ax, (label, path) in zip(axes[0], panels.items(), strict=False):
+        draw_map(ax, grid)
+        if len(path):
+            xy = grid.centres(list(path))
+            ax.plot(xy[:, 0], xy[:, 1], "-", color="tab:blue", linewidth=2)
+        for cell, marker, colour in ((start, "o", "tab:green"), (goal, "*", "tab:red")):
+            if cell is not None:
+                x, y = grid.centre(cell)
+                ax.plot([x], [y], marker, color=colour, markersize=12)
+        ax.set_title(label, fontsize=9)
+    fig.tight_layout()
+    if out is not None:
+        fig.savefig(out, dpi=120)
+        plt.close(fig)
+    return fig
