@@ -9,7 +9,7 @@ import argparse
 import importlib
 import sys
 
-CORE_COMMANDS = ["plan", "planners"]
+CORE_COMMANDS = ["plan", "planners", "reproduce"]
 
 
 def build_parser(extra_commands: list[str] | None = None, extra_package: str = "envs.commands") -> argparse.ArgumentParser:
