@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Mapping, Sequence
 
 import matplotlib
@@ -66,7 +67,8 @@ def plot_convergence(series: Mapping[str, np.ndarray], title: str | None = None,
         a = np.asarray(arr, dtype=float)
         a = np.where(np.isfinite(a), a, np.nan)
         it = np.arange(1, a.shape[1] + 1)
-        with np.errstate(all="ignore"):
+        with warnings.catch_warnings():  # iterations before any ant arrived are all-nan columns
+            warnings.simplefilter("ignore", RuntimeWarning)
             m, s = np.nanmean(a, axis=0), np.nanstd(a, axis=0)
         colour = f"C{n}"
         ax.plot(it, m, color=colour, linewidth=2, label=f"{label} (mean of {a.shape[0]})")
