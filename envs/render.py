@@ -1,0 +1,93 @@
+"""Headless numpy drawing of the grid world: cells, path, waypoints, goal, trajectory, the AGV and its rays."""
+
+from __future__ import annotations
+
+import numpy as np
+
+FREE = (245, 245, 245)
+BLOCKED = (60, 60, 60)
+GRID = (215, 215, 215)
+PATH = (40, 110, 220)
+NEXT = (255, 150, 0)
+GOAL = (20, 170, 60)
+START = (150, 200, 255)
+TRACE = (160, 60, 200)
+AGV = (220, 40, 40)
+AGV_FRONT = (255, 220, 0)
+RAY = (255, 120, 120)
+
+
+class Canvas:
+    """An RGB image of an H x W grid with ``px`` pixels per cell and drawing in the paper's frame."""
+
+    def __init__(self, occupancy: np.ndarray, cell_size: float, px: int):
+        h, w = occupancy.shape
+        self.h, self.w, self.l, self.px = h, w, float(cell_size), int(px)
+        big = np.kron(occupancy.astype(np.uint8), np.ones((self.px, self.px), dtype=np.uint8)).astype(bool)
+        img = np.empty((h * self.px, w * self.px, 3), dtype=np.uint8)
+        img[:] = FREE
+        if self.px >= 6:
+            img[:: self.px, :] = GRID
+            img[:, :: self.px] = GRID
+        img[big] = BLOCKED
+        self.img = img
+
+    def to_px(self, xy: np.ndarray) -> np.ndarray:
+        """(N, 2) world points -> (N, 2) float pixel (col, row) coordinates."""
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        return np.column_stack((xy[:, 0] / self.l * self.px, (self.h - xy[:, 1] / self.l) * self.px))
+
+    def _stamp(self, cols: np.ndarray, rows: np.ndarray, colour, radius: int) -> None:
+        H, W = self.img.shape[:2]
+        c0, r0 = np.floor(cols).astype(int), np.floor(rows).astype(int)
+        for dr in range(-radius, radius + 1):
+            for dc in range(-radius, radius + 1):
+                if dr * dr + dc * dc > radius * radius + radius:
+                    continue
+                r, c = r0 + dr, c0 + dc
+                ok = (r >= 0) & (r < H) & (c >= 0) & (c < W)
+                self.img[r[ok], c[ok]] = colour
+
+    def polyline(self, xy: np.ndarray, colour, radius: int = 1) -> None:
+        """Draw the segments joining consecutive world points."""
+        p = self.to_px(xy)
+        if len(p) == 0:
+            return
+        if len(p) == 1:
+            self._stamp(p[:, 0], p[:, 1], colour, radius)
+            return
+        seg = np.diff(p, axis=0)
+        n = np.maximum(2, np.ceil(np.hypot(seg[:, 0], seg[:, 1]) * 2).astype(int))
+        pts = [p[k] + np.linspace(0.0, 1.0, n[k])[:, None] * seg[k] for k in range(len(seg))]
+        q = np.concatenate(pts)
+        self._stamp(q[:, 0], q[:, 1], colour, radius)
+
+    def dots(self, xy: np.ndarray, colour, radius: int = 2) -> None:
+        p = self.to_px(xy)
+        if len(p):
+            self._stamp(p[:, 0], p[:, 1], colour, radius)
+
+    def polygon(self, xy: np.ndarray, colour) -> None:
+        """Fill a convex polygon given by its world-frame corners (either orientation)."""
+        p = self.to_px(xy)
+        H, W = self.img.shape[:2]
+        c0, c1 = max(0, int(np.floor(p[:, 0].min()))), min(W, int(np.ceil(p[:, 0].max())) + 1)
+        r0, r1 = max(0, int(np.floor(p[:, 1].min()))), min(H, int(np.ceil(p[:, 1].max())) + 1)
+        if c0 >= c1 or r0 >= r1:
+            return
+        cc, rr = np.meshgrid(np.arange(c0, c1) + 0.5, np.arange(r0, r1) + 0.5)
+        inside_pos = np.ones(cc.shape, dtype=bool)
+        inside_neg = np.ones(cc.shape, dtype=bool)
+        for k in range(len(p)):
+            a, b = p[k], p[(k + 1) % len(p)]
+            cross = (b[0] - a[0]) * (rr - a[1]) - (b[1] - a[1]) * (cc - a[0])
+            inside_pos &= cross >= 0
+            inside_neg &= cross <= 0
+        mask = inside_pos | inside_neg
+        self.img[r0:r1, c0:c1][mask] = colour
+
+    def square(self, centre_xy, half: float, colour) -> None:
+        """A filled axis-aligned square of half-size ``half`` (m) at a world point."""
+        x, y = centre_xy
+        self.polygon(np.array([(x - half, y - half), (x + half, y - half), (x + half, y + half), (x - half, y + half)]),
+                     colour)

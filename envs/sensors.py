@@ -1,0 +1,174 @@
+"""Range-finder rays and footprint clearance, marched over the occupancy grid with numba.
+
+Both kernels work in the paper's frame (origin at the map's lower-left corner, y up, metres) and
+treat every blocked cell as a solid square and the map's edge as a wall. Rays use an exact grid
+traversal (Amanatides-Woo DDA), so a ray's range is the exact distance to the first cell square or
+wall it meets. On a 20x20 map 16 rays of 5 m take about 1-2 us in all, where pymunk's
+``segment_query_first`` costs about 3 us per ray (see ``scripts/bench_env.py``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True)
+def _ray(occ: np.ndarray, l: float, x: float, y: float, dx: float, dy: float, max_range: float) -> float:
+    h, w = occ.shape
+    u, v = x / l, y / l  # grid units: u along columns, v along rows counted from the bottom
+    i, j = int(math.floor(u)), int(math.floor(v))
+    if i < 0 or i >= w or j < 0 or j >= h or occ[h - 1 - j, i]:
+        return 0.0
+    inf = np.inf
+    if dx > 0.0:
+        step_i, t_max_x, t_dx = 1, (i + 1 - u) / dx, 1.0 / dx
+    elif dx < 0.0:
+        step_i, t_max_x, t_dx = -1, (u - i) / -dx, -1.0 / dx
+    else:
+        step_i, t_max_x, t_dx = 0, inf, inf
+    if dy > 0.0:
+        step_j, t_max_y, t_dy = 1, (j + 1 - v) / dy, 1.0 / dy
+    elif dy < 0.0:
+        step_j, t_max_y, t_dy = -1, (v - j) / -dy, -1.0 / dy
+    else:
+        step_j, t_max_y, t_dy = 0, inf, inf
+    limit = max_range / l
+    while True:
+        if t_max_x < t_max_y:
+            t = t_max_x
+            t_max_x += t_dx
+            i += step_i
+        else:
+            t = t_max_y
+            t_max_y += t_dy
+            j += step_j
+        if t >= limit:
+            return max_range
+        if i < 0 or i >= w or j < 0 or j >= h or occ[h - 1 - j, i]:
+            return t * l
+
+
+@numba.njit(cache=True)
+def cast_rays_into(occ: np.ndarray, l: float, x: float, y: float, heading: float, angles: np.ndarray,
+                   max_range: float, out: np.ndarray) -> None:
+    """Fill ``out[k]`` with the range (m, capped at ``max_range``) of the ray at ``heading + angles[k]``."""
+    for k in range(angles.shape[0]):
+        a = heading + angles[k]
+        out[k] = _ray(occ, l, x, y, math.cos(a), math.sin(a), max_range)
+
+
+def cast_rays(occ: np.ndarray, l: float, x: float, y: float, heading: float, angles: np.ndarray,
+              max_range: float) -> np.ndarray:
+    """Ranges (m) of rays from (x, y) at ``heading + angles`` to the first obstacle square or wall."""
+    out = np.empty(len(angles))
+    cast_rays_into(occ, float(l), float(x), float(y), float(heading), np.asarray(angles, dtype=np.float64),
+                   float(max_range), out)
+    return out
+
+
+@numba.njit(cache=True)
+def _seg_point_dist(ax: float, ay: float, bx: float, by: float, px: float, py: float) -> float:
+    ex, ey = bx - ax, by - ay
+    ee = ex * ex + ey * ey
+    t = 0.0 if ee == 0.0 else ((px - ax) * ex + (py - ay) * ey) / ee
+    t = min(1.0, max(0.0, t))
+    qx, qy = ax + t * ex - px, ay + t * ey - py
+    return math.sqrt(qx * qx + qy * qy)
+
+
+@numba.njit(cache=True)
+def _rect_box_dist(cx: np.ndarray, cy: np.ndarray, ux: float, uy: float, hl: float, hw: float,
+                   x0: float, y0: float, x1: float, y1: float, px: float, py: float) -> float:
+    """Distance between the rotated rectangle (corners cx, cy; centre px, py; axis u) and a box."""
+    # separating-axis overlap test: box axes, then the rectangle's two axes
+    if cx.max() <= x0 or cx.min() >= x1 or cy.max() <= y0 or cy.min() >= y1:
+        overlap = False
+    else:
+        overlap = True
+        bx = np.array([x0, x1, x1, x0])
+        by = np.array([y0, y0, y1, y1])
+        for axis in range(2):
+            ax, ay = (ux, uy) if axis == 0 else (-uy, ux)
+            half = hl if axis == 0 else hw
+            c = px * ax + py * ay
+            lo, hi = np.inf, -np.inf
+            for k in range(4):
+                p = bx[k] * ax + by[k] * ay
+                lo, hi = min(lo, p), max(hi, p)
+            if hi <= c - half or lo >= c + half:
+                overlap = False
+                break
+    if overlap:
+        return 0.0
+    best = np.inf
+    for k in range(4):  # rectangle corners to the box
+        dx = max(x0 - cx[k], 0.0, cx[k] - x1)
+        dy = max(y0 - cy[k], 0.0, cy[k] - y1)
+        best = min(best, math.sqrt(dx * dx + dy * dy))
+    for k in range(4):  # box corners to the rectangle's edges
+        qx = x0 if k == 0 or k == 3 else x1
+        qy = y0 if k < 2 else y1
+        for e in range(4):
+            n = (e + 1) % 4
+            best = min(best, _seg_point_dist(cx[e], cy[e], cx[n], cy[n], qx, qy))
+    return best
+
+
+@numba.njit(cache=True)
+def footprint_clearance(occ: np.ndarray, l: float, x: float, y: float, heading: float, length: float,
+                        width: float) -> float:
+    """Distance (m) from the AGV's rectangle (centre x, y) to the nearest obstacle square or wall (0 if touching)."""
+    h, w = occ.shape
+    ux, uy = math.cos(heading), math.sin(heading)
+    hl, hw = 0.5 * length, 0.5 * width
+    cx = np.empty(4)
+    cy = np.empty(4)
+    for k in range(4):
+        sl = hl if k == 0 or k == 3 else -hl
+        sw = hw if k < 2 else -hw
+        cx[k] = x + sl * ux - sw * uy
+        cy[k] = y + sl * uy + sw * ux
+    best = np.inf
+    for k in range(4):  # walls
+        best = min(best, cx[k], w * l - cx[k], cy[k], h * l - cy[k])
+    if best <= 0.0:
+        return 0.0
+    radius_ext = math.sqrt(hl * hl + hw * hw)
+    col = int(math.floor(x / l))
+    row = int(h - 1 - math.floor(y / l))
+    max_r = max(h, w)
+    for radius in range(max_r + 1):
+        if (radius - 1) * l - radius_ext >= best:
+            break
+        for r in range(row - radius, row + radius + 1):
+            if r < 0 or r >= h:
+                continue
+            edge_row = r == row - radius or r == row + radius
+            step = 1 if edge_row else 2 * radius
+            c = col - radius
+            while c <= col + radius:
+                if 0 <= c < w and occ[r, c]:
+                    x0, x1 = c * l, (c + 1) * l
+                    y0, y1 = (h - 1 - r) * l, (h - r) * l
+                    d = _rect_box_dist(cx, cy, ux, uy, hl, hw, x0, y0, x1, y1, x, y)
+                    if d < best:
+                        best = d
+                if step == 0:
+                    break
+                c += step
+        if best <= 0.0:
+            return 0.0
+    return best
+
+
+def footprint_corners(x: float, y: float, heading: float, length: float, width: float) -> np.ndarray:
+    """(4, 2) corners of the AGV rectangle (front-left, rear-left, rear-right, front-right)."""
+    ux, uy = math.cos(heading), math.sin(heading)
+    hl, hw = 0.5 * length, 0.5 * width
+    out = np.empty((4, 2))
+    for k, (sl, sw) in enumerate(((hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw))):
+        out[k] = (x + sl * ux - sw * uy, y + sl * uy + sw * ux)
+    return out

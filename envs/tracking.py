@@ -1,0 +1,171 @@
+"""Waypoint trackers: a pure-pursuit policy that drives the AGV of :class:`envs.AGVGridEnv` along a path.
+
+The tracker steers towards a *lookahead point* on the path ahead (distance ``lookahead_min +
+lookahead_gain * speed``, capped at ``lookahead_max``), with the pure-pursuit curvature
+``2 sin(alpha) / L``. Grid paths have sharp corners and the AGV is a rigid rectangle, so:
+
+* a corner turning by ``stop_angle`` or more (default 60 degrees: the 90 and 135 degree turns) is a
+  stop point: the lookahead point never passes it, the AGV brakes to reach it and then turns in
+  place (differential drive) before driving on;
+* a gentler corner (the 45 degree turns) is taken smoothly at ``corner_speed`` at most;
+* whenever the heading error to the lookahead point exceeds ``rotate_angle`` the AGV turns in place
+  until the error is below ``rotate_done_angle`` (hysteresis);
+* speed is limited by a braking profile ``v <= sqrt(v_end^2 + 2 a d)`` towards every corner within
+  ``preview`` metres and towards the goal, with ``a = brake_fraction * max_accel``.
+
+Use it from observations (``tracker(obs)``, any obs mode) or from the env's full state
+(``tracker.act_env(env)``); both return a normalised action for ``env.step``::
+
+    env = gym.make("AGVGrid-v0")
+    tracker = PurePursuit.from_env(env)
+    obs, info = env.reset(seed=0, options={"waypoints": path})
+    tracker.reset()
+    done = False
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(tracker(obs))
+        done = terminated or truncated
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+@dataclass
+class PurePursuit:
+    """Pure pursuit with stop-and-turn at sharp corners, corner slow-down and an adaptive lookahead."""
+
+    max_speed: float = 1.0  # m/s, the env's limit (action 1.0)
+    max_yaw_rate: float = 1.5  # rad/s, the env's limit (action 1.0)
+    max_accel: float = 1.5  # m/s^2, the env's limit
+    speed: float = 1.0  # cruise speed, m/s (<= max_speed)
+    lookahead_min: float = 0.35  # m
+    lookahead_max: float = 1.2  # m
+    lookahead_gain: float = 0.8  # s
+    stop_angle: float = math.radians(60.0)  # corners at least this sharp: stop and turn in place
+    corner_speed: float = 0.35  # m/s through gentler corners
+    corner_min_angle: float = math.radians(10.0)  # smaller direction changes are not corners
+    rotate_angle: float = math.radians(40.0)  # heading error that starts a turn in place
+    rotate_done_angle: float = math.radians(8.0)  # ... and ends it
+    yaw_gain: float = 3.0  # rad/s per rad of heading error when turning in place
+    reach_tolerance: float = 0.15  # m, a waypoint this close is passed
+    creep_speed: float = 0.08  # m/s, least speed while approaching a stop point
+    brake_fraction: float = 0.5  # share of max_accel used for the braking profile
+    preview: float = 2.5  # m of path looked at for braking
+    obs_slices: dict[str, slice] | None = None  # flat-observation layout (env.unwrapped.obs_slices)
+    _rotating: bool = field(default=False, init=False, repr=False)
+
+    @classmethod
+    def from_env(cls, env: Any, **overrides: Any) -> PurePursuit:
+        """A tracker matching an env's drive limits, waypoint tolerance and observation layout."""
+        u = env.unwrapped
+        s = u.spec_agv
+        kw: dict[str, Any] = {
+            "max_speed": s.max_speed, "max_yaw_rate": s.max_yaw_rate, "max_accel": s.max_accel,
+            "speed": s.max_speed, "obs_slices": dict(u.obs_slices),
+        }
+        if u.waypoint_tolerance > 0:
+            kw["reach_tolerance"] = u.waypoint_tolerance
+        kw.update(overrides)
+        return cls(**kw)
+
+    def reset(self) -> None:
+        """Forget the turn-in-place state (call at every episode start)."""
+        self._rotating = False
+
+    # --- interfaces ----------------------------------------------------------------------------
+    def __call__(self, obs: Any) -> np.ndarray:
+        """Normalised action ``[speed, yaw_rate]`` from an observation (flat array or dict)."""
+        if isinstance(obs, dict):
+            wp, v = np.asarray(obs["waypoints"]), float(obs["velocity"][0])
+        else:
+            if self.obs_slices is None:
+                raise ValueError("a flat observation needs obs_slices; build the tracker with PurePursuit.from_env(env)")
+            o = np.asarray(obs)
+            wp, v = o[self.obs_slices["waypoints"]], float(o[self.obs_slices["velocity"]][0])
+        return self.action(np.asarray(wp, dtype=np.float64).reshape(-1, 2), v)
+
+    act = __call__
+
+    def act_env(self, env: Any) -> np.ndarray:
+        """Normalised action from the env's state: all remaining waypoints, not only the observed K."""
+        u = env.unwrapped
+        x, y, th = u.world.pose
+        wp = u.path_xy[min(u._wi, len(u.path_xy) - 1):]
+        c, s = math.cos(th), math.sin(th)
+        dx, dy = wp[:, 0] - x, wp[:, 1] - y
+        body = np.column_stack((c * dx + s * dy, -s * dx + c * dy))
+        return self.action(body, u.world.velocity[0])
+
+    def action(self, points: np.ndarray, v: float) -> np.ndarray:
+        """Normalised action from the remaining path ``points`` (M, 2) in the body frame and the speed."""
+        speed, yaw = self.command(points, v)
+        return np.array([speed / self.max_speed, yaw / self.max_yaw_rate], dtype=np.float32)
+
+    # --- the controller ------------------------------------------------------------------------
+    def command(self, points: np.ndarray, v: float) -> tuple[float, float]:
+        """(speed m/s, yaw rate rad/s) to follow the polyline from the AGV (origin) through ``points``."""
+        pts = [(float(p[0]), float(p[1])) for p in points]
+        dedup: list[tuple[float, float]] = []
+        for p in pts:
+            if not dedup or math.hypot(p[0] - dedup[-1][0], p[1] - dedup[-1][1]) > 1e-6:
+                dedup.append(p)
+        pts = dedup
+        while len(pts) > 1 and math.hypot(*pts[0]) < self.reach_tolerance:
+            pts.pop(0)
+        if not pts:
+            return 0.0, 0.0
+        poly = [(0.0, 0.0), *pts]
+        n = len(poly)
+        seg = [math.hypot(poly[i + 1][0] - poly[i][0], poly[i + 1][1] - poly[i][1]) for i in range(n - 1)]
+
+        def turn(i: int) -> float:  # turning angle at poly[i], 0 < i < n - 1
+            a = math.atan2(poly[i][1] - poly[i - 1][1], poly[i][0] - poly[i - 1][0])
+            b = math.atan2(poly[i + 1][1] - poly[i][1], poly[i + 1][0] - poly[i][0])
+            return abs(math.remainder(b - a, math.tau))
+
+        a_brake = self.brake_fraction * self.max_accel
+        v_cap = self.speed
+        lookahead = min(self.lookahead_max, self.lookahead_min + self.lookahead_gain * abs(v))
+        target = None
+        acc = 0.0
+        for i in range(1, n):
+            if target is None and acc + seg[i - 1] >= lookahead:
+                f = (lookahead - acc) / seg[i - 1]
+                target = (poly[i - 1][0] + f * (poly[i][0] - poly[i - 1][0]), poly[i - 1][1] + f * (poly[i][1] - poly[i - 1][1]))
+            acc += seg[i - 1]
+            if acc > self.preview + lookahead:
+                break
+            last = i == n - 1
+            ang = 0.0 if last else turn(i)
+            if last or ang >= self.stop_angle:  # stop point: brake to it, never look past it
+                d = max(0.0, acc - 0.5 * self.reach_tolerance)
+                v_cap = min(v_cap, max(self.creep_speed, math.sqrt(2.0 * a_brake * d)))
+                if target is None:
+                    target = poly[i]
+                break
+            if ang >= self.corner_min_angle:
+                # slower for sharper corners: corner_speed at 45 degrees
+                v_end = max(self.creep_speed, self.corner_speed * min(2.0, (math.pi / 4) / ang))
+                v_cap = min(v_cap, math.sqrt(v_end * v_end + 2.0 * a_brake * acc))
+        if target is None:
+            target = poly[-1]
+        alpha = math.atan2(target[1], target[0])
+        if abs(alpha) > self.rotate_angle:
+            self._rotating = True
+        elif abs(alpha) < self.rotate_done_angle:
+            self._rotating = False
+        if self._rotating:
+            return 0.0, max(-self.max_yaw_rate, min(self.max_yaw_rate, self.yaw_gain * alpha))
+        ld = max(1e-6, math.hypot(*target))
+        kappa = 2.0 * math.sin(alpha) / ld
+        speed = min(v_cap, self.max_speed) * max(0.3, math.cos(alpha))
+        yaw = speed * kappa
+        if abs(yaw) > self.max_yaw_rate:
+            speed = self.max_yaw_rate / abs(kappa)
+            yaw = math.copysign(self.max_yaw_rate, kappa)
+        return speed, yaw
