@@ -185,6 +185,18 @@ ABLATION: dict[str, tuple[str, dict[str, Any]]] = {
     "all but dynamic alpha": ("aco-improved", {"dynamic_alpha": False}),
     "all but grid (corner cutting, no dead corners)": ("aco-improved", {"corner_cutting": True, "dead_corners": "none"}),
     "all but bounds": ("aco-improved", {"tau_min": None, "tau_max": None}),
+    "all, dead corners single (one layer)": ("aco-improved", {"dead_corners": "single"}),
+    "all, forbidden grid without dead corners": ("aco-improved", {"dead_corners": "none"}),
+}
+
+#: The basic ACO readings beside the improved one: rules and heuristic, like for like.
+BASELINES: dict[str, tuple[str, dict[str, Any]]] = {
+    "aco-basic (eta 1/d_ij, corner cutting)": ("aco-basic", {}),
+    "aco-basic, forbidden grid": ("aco-basic", {"corner_cutting": False}),
+    "aco-basic-goal (eta 1/d_je, corner cutting)": ("aco-basic-goal", {}),
+    "aco-basic-goal, forbidden grid": ("aco-basic-goal", {"corner_cutting": False}),
+    "aco-improved (repaired eq. 10)": ("aco-improved", {}),
+    "aco-improved-literal (eq. 10 as printed)": ("aco-improved-literal", {}),
 }
 
 

@@ -7,6 +7,9 @@ mostly up or down), counting obstacle cells until a free cell; take the side wit
 the side nearer the goal); continue from that free cell. The path is the polyline of
 start, [last free cell before b, free cell found]..., goal. It fails when both searches leave the
 map or a detour cell repeats (a cycle); eq. 6 then falls back to its clear-line form and says so.
+In eq. 6, min_m d_jm is the exact distance from j's centre to that polyline, m the nearest point on
+it, d_me the straight distance from m to the goal and the numerator's d_sm + d_mn + d_ne the
+polyline's length L_sub.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ import numpy as np
 
 from agv_aco.grid import Cell, GridMap
 from agv_aco.moves import neighbour_table
-from agv_aco.planners.aco_kernels import nearest_distance
+from agv_aco.planners.aco_kernels import nearest_on_polyline
 
 
 @dataclass
@@ -97,21 +100,12 @@ def suboptimal_path(grid: GridMap, start: Cell, goal: Cell, max_breaks: int | No
     return SubOptimalPath(vertices, np.inf, False, f"more than {max_breaks} breakpoints")
 
 
-def _densify(grid: GridMap, vertices: list[Cell], spacing: float = 0.25) -> np.ndarray:
-    xy = grid.centres(vertices)
-    pts = [xy[:1]]
-    for a, b in zip(xy[:-1], xy[1:], strict=True):
-        m = max(1, int(np.ceil(np.hypot(*(b - a)) / (spacing * grid.cell_size))))
-        t = (np.arange(1, m + 1) / m)[:, None]
-        pts.append(a + t * (b - a))
-    return np.vstack(pts)
-
-
 def initial_pheromone(grid: GridMap, d: np.ndarray, start: Cell, goal: Cell, sigma: float) -> tuple[np.ndarray, dict]:
     """Eq. 6 for every allowed edge of ``d``: tau0 (H*W x 8) and a dict saying which form was used."""
     nb = neighbour_table(grid)
     allowed = np.isfinite(d)
-    xy = grid.centres([grid.cell(i) for i in range(grid.n_cells)])
+    rows, cols = np.divmod(np.arange(grid.n_cells), grid.width)
+    xy = np.column_stack(((cols + 0.5) * grid.cell_size, (grid.height - rows - 0.5) * grid.cell_size))
     s_xy, e_xy = np.array(grid.centre(start)), np.array(grid.centre(goal))
     d_si = np.hypot(*(xy - s_xy).T)[:, None]
     j = np.where(nb >= 0, nb, 0)
@@ -130,8 +124,7 @@ def initial_pheromone(grid: GridMap, d: np.ndarray, start: Cell, goal: Cell, sig
     if sub is None:
         tau = sigma * d_se / (d_si + d_ij + d_je[j])
     else:
-        pts = _densify(grid, sub.vertices)
-        d_jm, m = nearest_distance(np.ascontiguousarray(xy), pts)
-        d_me = np.hypot(*(pts[m] - e_xy).T)
+        d_jm, m_xy = nearest_on_polyline(xy, np.ascontiguousarray(grid.centres(sub.vertices)))
+        d_me = np.hypot(*(m_xy - e_xy).T)
         tau = sigma * sub.length / (d_si + d_ij + d_jm[j] + d_me[j])
     return np.where(allowed, tau, 0.0), info

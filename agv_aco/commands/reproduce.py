@@ -112,6 +112,14 @@ def run(args: argparse.Namespace) -> int:
                          optimum={f"A* ({bname} rules)": t2.astar["basic_rules"],
                                   f"A* ({iname} rules)": t2.astar["improved_rules"]},
                          out=out / "convergence.png")
+    rows = X.ablation(grid, start, goal, args.seeds, args.ants, args.iterations, variants=X.BASELINES, progress=progress)
+    variant_cols = ["variant", "length_mean", "length_std", "astar", "gap_pct", "optimal_runs", "turns_mean",
+                    "iterations_to_stable_mean", "stuck_total_mean", "run_time_s_mean"]
+    md = X.to_markdown(rows, variant_cols)
+    print(f"\nBasic ACO readings beside the improved one ({args.seeds} seeds; A* under each row's rules)")
+    print(md)
+    _save(rows, out, "baselines", md)
+    summary["baselines"] = rows
     if args.maps:
         maps = X.random_maps(args.maps)
         rows = X.multi_map(maps, args.seeds, args.ants, args.iterations, [bname, iname], progress)
@@ -128,9 +136,7 @@ def run(args: argparse.Namespace) -> int:
         summary["multimap"] = agg
     if args.ablation:
         rows = X.ablation(grid, start, goal, args.seeds, args.ants, args.iterations, progress=progress)
-        cols = ["variant", "length_mean", "length_std", "astar", "gap_pct", "optimal_runs", "turns_mean",
-                "iterations_to_stable_mean", "stuck_total_mean", "run_time_s_mean"]
-        md = X.to_markdown(rows, cols)
+        md = X.to_markdown(rows, variant_cols)
         print(f"\nAblation ({args.seeds} seeds, same seeds for every row)")
         print(md)
         _save(rows, out, "ablation", md)

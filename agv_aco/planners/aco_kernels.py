@@ -158,21 +158,30 @@ def run_iteration(tau, etab, d, nb, start, goal, ants, alpha, goal_greedy, rho, 
 
 
 @numba.njit(cache=True)
-def nearest_distance(xy: np.ndarray, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For each point of ``xy`` (n, 2): distance to the nearest point of ``pts`` (m, 2) and its index."""
+def nearest_on_polyline(xy: np.ndarray, poly: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each point of ``xy`` (n, 2): distance to the polyline ``poly`` (m, 2) and the nearest point on it."""
     n = xy.shape[0]
     dist = np.empty(n)
-    idx = np.empty(n, dtype=np.int64)
+    near = np.empty((n, 2))
     for i in range(n):
+        px, py = xy[i, 0], xy[i, 1]
         best = np.inf
-        bi = 0
-        for m in range(pts.shape[0]):
-            dx = xy[i, 0] - pts[m, 0]
-            dy = xy[i, 1] - pts[m, 1]
-            v = dx * dx + dy * dy
+        bx, by = poly[0, 0], poly[0, 1]
+        for m in range(max(1, poly.shape[0] - 1)):
+            ax, ay = poly[m, 0], poly[m, 1]
+            if poly.shape[0] == 1:
+                cx, cy = ax, ay
+            else:
+                ux, uy = poly[m + 1, 0] - ax, poly[m + 1, 1] - ay
+                uu = ux * ux + uy * uy
+                t = 0.0 if uu == 0.0 else ((px - ax) * ux + (py - ay) * uy) / uu
+                t = min(1.0, max(0.0, t))
+                cx, cy = ax + t * ux, ay + t * uy
+            v = (px - cx) ** 2 + (py - cy) ** 2
             if v < best:
                 best = v
-                bi = m
+                bx, by = cx, cy
         dist[i] = np.sqrt(best)
-        idx[i] = bi
-    return dist, idx
+        near[i, 0] = bx
+        near[i, 1] = by
+    return dist, near
