@@ -221,3 +221,24 @@ def test_improved_reaches_the_optimum_on_the_default_map():
     opt = plan(grid, s, e, planner="astar").length
     lengths = [plan(grid, s, e, planner="aco-improved", seed=k).length for k in range(5)]
     assert np.mean(lengths) <= opt * 1.01
+
+
+def test_backtracking_ants_never_get_stuck_on_a_reachable_goal():
+    grid = grid_from([
+        "..........",
+        ".########.",
+        ".#......#.",
+        ".#.####.#.",
+        ".#.#..#.#.",
+        ".#.#.##.#.",
+        ".#.#....#.",
+        ".#.######.",
+        ".#........",
+        ".#########",
+    ])
+    start, goal = (0, 0), (4, 4)
+    r = plan(grid, start, goal, planner="aco-improved", seed=2, backtrack=True, **FAST)
+    assert r.stats["stuck_total"] == 0 and r.history["arrivals"].sum() == 36
+    check_result(grid, start, goal, r)
+    plain = plan(grid, start, goal, planner="aco-improved", seed=2, **FAST)
+    assert plain.stats["backtracks_total"] == 0

@@ -10,7 +10,8 @@ differ in their defaults (registered as ``aco-basic`` and ``aco-improved``, see
 3. ``dynamic_alpha=True``: eq. 12, alpha = NC_max / (NC_max - NC + 1) capped at ``alpha_max``.
 4. ``corner_cutting=False`` (the forbidden grid) and ``dead_corners="fixpoint"`` (direction labels).
 
-plus the MAX-MIN bounds ``tau_min``/``tau_max`` (None = unbounded). The basic ACO cuts corners
+plus the MAX-MIN bounds ``tau_min``/``tau_max`` (None = unbounded). ``backtrack=True`` (not in the
+paper, off by default) lets a stuck ant step back instead of dying, for maze-like maps. The basic ACO cuts corners
 (``corner_cutting=True``): the forbidden grid is one of the paper's improvements. Every returned path
 is checked against the move matrix it was planned under; ``stats["corner_cutting"]`` and
 ``stats["dead_corners"]`` record the rules.
@@ -57,6 +58,7 @@ class AcoConfig:
     alpha_max: float = 2.0
     corner_cutting: bool = True
     dead_corners: str = "none"
+    backtrack: bool = False
 
     def __post_init__(self) -> None:
         def need(ok: bool, name: str, rule: str) -> None:
@@ -86,7 +88,7 @@ class AcoConfig:
         need(self.dead_corners in DEAD_CORNER_MODES, "dead_corners", f"one of {DEAD_CORNER_MODES}")
         if self.dynamic_alpha:
             need(self.alpha_max >= 1.0, "alpha_max", "a number >= 1 (eq. 12 starts at alpha = 1)")
-        for name in ("init_pheromone", "dynamic_alpha", "corner_cutting"):
+        for name in ("init_pheromone", "dynamic_alpha", "corner_cutting", "backtrack"):
             need(isinstance(getattr(self, name), (bool, np.bool_)), name, "True or False")
 
 
@@ -158,15 +160,17 @@ def run_aco(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig, seed: Any
     hist = {
         "best_so_far": np.full(n_it, np.inf), "iteration_best": np.full(n_it, np.inf),
         "mean_length": np.full(n_it, np.nan), "arrivals": np.zeros(n_it, dtype=np.int64),
-        "stuck": np.zeros(n_it, dtype=np.int64), "alpha": alphas.copy(), "elapsed_s": np.zeros(n_it),
+        "stuck": np.zeros(n_it, dtype=np.int64), "backtracks": np.zeros(n_it, dtype=np.int64),
+        "alpha": alphas.copy(), "elapsed_s": np.zeros(n_it),
     }
     best_len, best_path = np.inf, None
     K.seed_rng(kernel_seed)
     t_setup = time.perf_counter()
     for it in range(n_it):
-        arr, stuck, b_ant, b_len, sum_len = K.run_iteration(
+        arr, stuck, b_ant, b_len, sum_len, backs = K.run_iteration(
             tau, etab, d, nb, s, e, c.ants, float(alphas[it]), greedy, float(c.rho), float(c.q), bounded, tmin, tmax,
-            wcache, wstamp, it + 1, visit, it * c.ants, paths, dirs, plen, lengths, arrived)
+            wcache, wstamp, it + 1, visit, it * c.ants, paths, dirs, plen, lengths, arrived, bool(c.backtrack))
+        hist["backtracks"][it] = backs
         if arr > 0:
             hist["iteration_best"][it] = b_len
             hist["mean_length"][it] = sum_len / arr
@@ -183,7 +187,8 @@ def run_aco(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig, seed: Any
         time_s=t_end - t0, run_time_s=t_end - t0, setup_time_s=t_setup - t0,
         iterations_to_stable=stable,
         time_to_stable_s=float(hist["elapsed_s"][stable - 1]) if stable else float("nan"),
-        stuck_total=int(hist["stuck"].sum()), arrivals_total=int(hist["arrivals"].sum()),
+        stuck_total=int(hist["stuck"].sum()), backtracks_total=int(hist["backtracks"].sum()),
+        arrivals_total=int(hist["arrivals"].sum()),
         ants=c.ants, iterations=n_it,
     )
     if best_path is None:
@@ -203,10 +208,10 @@ def aco_basic(grid: GridMap, start: Cell, goal: Cell, *, seed: Any = None, ants:
               tau_min: float | None = None, tau_max: float | None = None, heuristic: str = "basic",
               omega: float = 27.0, lam: float = 27.0, init_pheromone: bool = False, sigma: float = 20.0,
               dynamic_alpha: bool = False, alpha_max: float = 2.0, corner_cutting: bool = True,
-              dead_corners: str = "none") -> PlanResult:
+              dead_corners: str = "none", backtrack: bool = False) -> PlanResult:
     """Basic ACO (eqs. 2-5): eta = 1/d_ij, fixed alpha, uniform tau0, corner cutting; any improvement by option."""
     cfg = AcoConfig(ants, iterations, alpha, beta, rho, q, tau0, tau_min, tau_max, heuristic, omega, lam,
-                    init_pheromone, sigma, dynamic_alpha, alpha_max, corner_cutting, dead_corners)
+                    init_pheromone, sigma, dynamic_alpha, alpha_max, corner_cutting, dead_corners, backtrack)
     return run_aco(grid, start, goal, cfg, seed, "aco-basic")
 
 
@@ -215,10 +220,10 @@ def aco_improved(grid: GridMap, start: Cell, goal: Cell, *, seed: Any = None, an
                  tau_min: float | None = 5.0, tau_max: float | None = 30.0, heuristic: str = "repaired",
                  omega: float = 27.0, lam: float = 27.0, init_pheromone: bool = True, sigma: float = 20.0,
                  dynamic_alpha: bool = True, alpha_max: float = 2.0, corner_cutting: bool = False,
-                 dead_corners: str = "fixpoint") -> PlanResult:
+                 dead_corners: str = "fixpoint", backtrack: bool = False) -> PlanResult:
     """Improved ACO (Table 1 defaults): eq. 6 init, eq. 10 heuristic, eq. 12 alpha, forbidden grid + dead corners."""
     cfg = AcoConfig(ants, iterations, alpha, beta, rho, q, tau0, tau_min, tau_max, heuristic, omega, lam,
-                    init_pheromone, sigma, dynamic_alpha, alpha_max, corner_cutting, dead_corners)
+                    init_pheromone, sigma, dynamic_alpha, alpha_max, corner_cutting, dead_corners, backtrack)
     return run_aco(grid, start, goal, cfg, seed, "aco-improved")
 
 

@@ -43,11 +43,13 @@ def reachable(d: np.ndarray, nb: np.ndarray, start: int, goal: int) -> bool:
 
 @numba.njit(cache=True)
 def run_iteration(tau, etab, d, nb, start, goal, ants, alpha, goal_greedy, rho, q, bounded, tau_min, tau_max,
-                  wcache, wstamp, iter_id, visit, visit_base, paths, dirs, plen, lengths, arrived):
+                  wcache, wstamp, iter_id, visit, visit_base, paths, dirs, plen, lengths, arrived, backtrack):
     """Let ``ants`` ants walk start -> goal (roulette over tau^alpha * eta^beta, tabu list), then update tau.
 
-    Returns ``(arrivals, stuck, best_ant, best_length, sum_length)``. An ant with no allowed,
-    unvisited neighbour is stuck: it is counted and deposits nothing. ``etab`` holds eta^beta per
+    Returns ``(arrivals, stuck, best_ant, best_length, sum_length, backtracks)``. An ant with no
+    allowed, unvisited neighbour is stuck: it is counted and deposits nothing; with ``backtrack`` it
+    instead steps back one cell (the dead cell stays in its tabu list) and only gets stuck back at
+    the start. ``etab`` holds eta^beta per
     edge; with ``goal_greedy`` an ant next to the goal steps onto it (guard (a) of eq. 10). When every
     candidate's weight is 0 (the literal eq. 10 can do that) the ant picks uniformly among them.
     The update is eqs. 3-5 (evaporation of every edge, Q/L_k on each arrived ant's edges), then
@@ -59,6 +61,7 @@ def run_iteration(tau, etab, d, nb, start, goal, ants, alpha, goal_greedy, rho, 
     best_ant = -1
     best_len = np.inf
     sum_len = 0.0
+    backtracks = 0
     for a in range(ants):
         mark = visit_base + a + 1
         cur = start
@@ -99,6 +102,12 @@ def run_iteration(tau, etab, d, nb, start, goal, ants, alpha, goal_greedy, rho, 
                 count += 1
             if nxt < 0:
                 if count == 0:
+                    if backtrack and steps > 1:
+                        steps -= 1
+                        length -= d[paths[a, steps - 1], dirs[a, steps - 1]]
+                        cur = paths[a, steps - 1]
+                        backtracks += 1
+                        continue
                     break
                 if total > 0.0:
                     r = np.random.random() * total
@@ -154,7 +163,7 @@ def run_iteration(tau, etab, d, nb, start, goal, ants, alpha, goal_greedy, rho, 
                     tau[i, k] = tau_min
                 elif tau[i, k] > tau_max:
                     tau[i, k] = tau_max
-    return arrivals, stuck, best_ant, best_len, sum_len
+    return arrivals, stuck, best_ant, best_len, sum_len, backtracks
 
 
 @numba.njit(cache=True)
