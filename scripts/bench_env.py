@@ -1,0 +1,154 @@
+"""Benchmark AGVGridEnv: steps/s of one env, reset time, and the split between physics, rays and the rest.
+
+    /work/venv/bin/python scripts/bench_env.py [--steps 3000] [--repeats 5] [--rays 16]
+
+Every figure is the median over ``--repeats`` runs. The split times each part alone at the poses
+of a recorded random-action run: ``physics`` is ``World.step`` for ``frame_skip`` substeps,
+``rays`` the numba ray march, ``clearance`` the footprint clearance, ``rest`` the remainder of
+``env.step`` (observation, reward, progress, info). ``pymunk rays`` is the same rays cast with
+pymunk's ``segment_query_first``, for comparison.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import time
+
+import gymnasium as gym
+import numpy as np
+import pymunk
+
+import envs  # noqa: F401
+from envs.sensors import cast_rays_into, footprint_clearance
+
+
+def _actions(n: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    a = np.empty((n, 2), dtype=np.float32)
+    for k in range(0, n, 10):  # hold each command for 1 s: the AGV moves around instead of jittering
+        a[k:k + 10] = (rng.uniform(0.2, 1.0), rng.uniform(-1, 1))
+    return a
+
+
+def bench_steps(env: gym.Env, actions: np.ndarray) -> tuple[float, list[tuple[float, float, float]]]:
+    """Seconds per step over ``actions`` (resets excluded) and the poses visited."""
+    env.reset(seed=0)
+    poses = []
+    total = 0.0
+    for a in actions:
+        t = time.perf_counter()
+        _, _, term, trunc, info = env.step(a)
+        total += time.perf_counter() - t
+        poses.append(info["pose"])
+        if term or trunc:
+            env.reset()
+    return total / len(actions), poses
+
+
+def bench_parts(env: gym.Env, poses: list, actions: np.ndarray) -> dict[str, float]:
+    u = env.unwrapped
+    g = u.grid
+    out: dict[str, float] = {}
+    u.reset(seed=0)
+    w = u.world
+    total = 0.0
+    vmax, wmax = u.spec_agv.max_speed, u.spec_agv.max_yaw_rate
+    for k0 in range(0, len(actions), 200):  # restart from a recorded pose every 200 steps (not timed)
+        w.build(g, poses[k0])
+        t = time.perf_counter()
+        for a in actions[k0:k0 + 200]:
+            w.step(float(a[0]) * vmax, float(a[1]) * wmax, u.frame_skip)
+        total += time.perf_counter() - t
+    out["physics"] = total / len(actions)
+    buf = np.empty(u.n_rays)
+    t = time.perf_counter()
+    for x, y, th in poses:
+        cast_rays_into(g.occupancy, g.cell_size, x, y, th, u._angles, u.ray_range, buf)
+    out["rays"] = (time.perf_counter() - t) / len(poses)
+    t = time.perf_counter()
+    for x, y, th in poses:
+        footprint_clearance(g.occupancy, g.cell_size, x, y, th, u.spec_agv.length, u.spec_agv.width)
+    out["clearance"] = (time.perf_counter() - t) / len(poses)
+    # pymunk segment queries for the same rays
+    w.build(g, poses[0])
+    w.shape.filter = pymunk.ShapeFilter(categories=1)
+    filt = pymunk.ShapeFilter(mask=pymunk.ShapeFilter.ALL_MASKS() ^ 1)
+    sub = poses[: max(1, len(poses) // 4)]
+    t = time.perf_counter()
+    for x, y, th in sub:
+        for a in u._angles:
+            end = (x + u.ray_range * math.cos(th + a), y + u.ray_range * math.sin(th + a))
+            w.space.segment_query_first((x, y), end, 0.0, filt)
+    out["pymunk rays"] = (time.perf_counter() - t) / len(sub)
+    return out
+
+
+def bench_reset(env_id: str, n: int, **kwargs) -> float:
+    env = gym.make(env_id, **kwargs)
+    env.reset(seed=0)
+    t = time.perf_counter()
+    for _ in range(n):
+        env.reset()
+    return (time.perf_counter() - t) / n
+
+
+def bench_reset_planning(n: int) -> float:
+    env = gym.make("AGVGrid-v0")
+    env.reset(seed=0)
+    total = 0.0
+    for _ in range(n):
+        env.unwrapped._plan_cache.clear()
+        t = time.perf_counter()
+        env.reset()
+        total += time.perf_counter() - t
+    return total / n
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--steps", type=int, default=3000)
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--rays", type=int, default=16)
+    args = p.parse_args(argv)
+    actions = _actions(args.steps, 1)
+    rows: dict[str, list[float]] = {}
+
+    def add(key: str, value: float) -> None:
+        rows.setdefault(key, []).append(value)
+
+    raw = gym.make("AGVGrid-v0", n_rays=args.rays).unwrapped
+    wrapped = gym.make("AGVGrid-v0", n_rays=args.rays)
+    bench_steps(raw, actions[:200])  # warm up (numba, caches)
+    for _ in range(args.repeats):
+        step_s, poses = bench_steps(raw, actions)
+        add("env.step, unwrapped", step_s)
+        add("env.step, gym.make (checker + order wrappers)", bench_steps(wrapped, actions)[0])
+        for k, v in bench_parts(raw, poses, actions).items():
+            add(k, v)
+        add("reset, fixed map (A* path cached)", bench_reset("AGVGrid-v0", 200, n_rays=args.rays))
+        add("reset, fixed map, planning A* each time", bench_reset_planning(100))
+        add("reset, new random 20x20 map + A*", bench_reset("AGVGridRandom-v0", 50, n_rays=args.rays))
+    med = {k: statistics.median(v) for k, v in rows.items()}
+    step = med["env.step, unwrapped"]
+    med["rest (obs, reward, progress, info)"] = step - med["physics"] - med["rays"] - med["clearance"]
+    print(f"AGVGrid-v0, 20x20 default map, {args.rays} rays, frame_skip 5 (0.1 s/step); "
+          f"median of {args.repeats} x {args.steps} steps\n")
+    made = med["env.step, gym.make (checker + order wrappers)"]
+    print(f"steps/s (unwrapped): {1.0 / step:,.0f}    steps/s (gym.make): {1.0 / made:,.0f}\n")
+    print("| part | us per step / ms per reset | share of step |")
+    print("|---|---:|---:|")
+    for key in ("env.step, unwrapped", "env.step, gym.make (checker + order wrappers)", "physics", "rays", "clearance",
+                "rest (obs, reward, progress, info)", "pymunk rays"):
+        share = f"{100 * med[key] / step:.0f}%" if key in ("physics", "rays", "clearance", "rest (obs, reward, progress, info)") \
+            else ""
+        print(f"| {key} | {med[key] * 1e6:.1f} us | {share} |")
+    for key in rows:
+        if key.startswith("reset"):
+            print(f"| {key} | {med[key] * 1e3:.2f} ms | |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
