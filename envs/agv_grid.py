@@ -359,7 +359,9 @@ class AGVGridEnv(gym.Env):
             })
 
     # --- reset -----------------------------------------------------------------------------------
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+    default_config = staticmethod(default_config)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         """Start an episode; ``options`` may hold ``map``, ``start``, ``goal`` and ``waypoints`` for this episode."""
         super().reset(seed=seed)
         options = dict(options or {})
@@ -537,7 +539,7 @@ class AGVGridEnv(gym.Env):
             self._stable_oct, self._cand_oct, self._cand_dist = octant, None, 0.0
 
     # --- step ------------------------------------------------------------------------------------
-    def step(self, action):
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         """Apply a normalised ``[speed, yaw_rate]`` command for ``frame_skip`` substeps."""
         if self._pending_reset or self.world is None:
             raise RuntimeError("call reset() before step()")
@@ -652,7 +654,7 @@ class AGVGridEnv(gym.Env):
         return np.asarray(self._trace)
 
     # --- rendering -------------------------------------------------------------------------------
-    def render(self):
+    def render(self) -> np.ndarray | None:
         """``rgb_array``: an (H*px, W*px, 3) uint8 frame; ``human``: draw it in a matplotlib window."""
         if self.render_mode is None:
             gym.logger.warn("render() called without render_mode; pass render_mode='rgb_array' or 'human'")

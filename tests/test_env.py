@@ -12,10 +12,11 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import envs
-from agv_aco import GridMap, default_map
+from agv_aco import GridMap, default_map, planner_names
 from envs import ENV_IDS, AGVGridEnv, default_config
 
-IDS = sorted(ENV_IDS)
+#: every registered id served by this package (including any registered elsewhere with our entry point)
+IDS = sorted(set(ENV_IDS) | {k for k, spec in gym.registry.items() if str(spec.entry_point).startswith("envs.")})
 INFO_KEYS = {"is_success", "collisions", "contact_time_s", "min_clearance", "mean_clearance", "distance_travelled",
              "waypoint_index", "turns", "pose", "clearance", "in_contact", "velocity", "time_s", "path_length"}
 
@@ -25,8 +26,8 @@ INFO_KEYS = {"is_success", "collisions", "contact_time_s", "min_clearance", "mea
 def test_checkers_pass(env_id: str, obs_mode: str) -> None:
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-    env = gym.make(env_id, obs_mode=obs_mode)
-    check_env(env.unwrapped, skip_render_check=True)
+    env = gym.make(env_id, obs_mode=obs_mode, render_mode="rgb_array")
+    check_env(env.unwrapped)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # SB3 warnings mean the env may not train well
         sb3_check_env(env.unwrapped)
@@ -244,6 +245,24 @@ def test_make_vec_and_sb3_make_vec_env() -> None:
     obs, r, done, infos = sb3.step(np.zeros((2, 2), np.float32))
     assert obs.shape == (2, 32) and "is_success" in infos[0]
     sb3.close()
+
+
+@pytest.mark.parametrize("planner", planner_names())
+def test_every_planner_plans_on_reset_reproducibly(planner: str) -> None:
+    env = AGVGridEnv(planner=planner)
+    _, info = env.reset(seed=0)
+    path = list(env.path)
+    assert path[0] == env.start and path[-1] == env.goal and info["n_waypoints"] == len(path)
+    env.reset(seed=0)
+    assert env.path == path
+
+
+def test_async_vector_env_pickles_the_env_factory() -> None:
+    venv = gym.make_vec("AGVGridRandom-v0", num_envs=2, vectorization_mode="async")
+    obs, infos = venv.reset(seed=[1, 2])
+    assert obs.shape == (2, 32) and not np.array_equal(obs[0], obs[1])
+    venv.step(np.zeros((2, 2), np.float32))
+    venv.close()
 
 
 def test_pickle_and_deepcopy() -> None:
