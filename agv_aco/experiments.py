@@ -67,9 +67,9 @@ class RunSet:
         return np.vstack([np.asarray(r.history[key], dtype=float) for r in self.results])
 
     def best(self) -> PlanResult:
-        """The shortest successful run (first by seed order on ties)."""
+        """The shortest successful run; ties go to fewer turns, then to the earlier seed."""
         ok = [r for r in self.results if r.success]
-        return min(ok, key=lambda r: r.length) if ok else self.results[0]
+        return min(ok, key=lambda r: (round(r.length, 9), r.turns)) if ok else self.results[0]
 
 
 def run_seeds(grid: GridMap, start: Cell, goal: Cell, planner: str, seeds: Iterable[int], progress: Any = None,
@@ -150,11 +150,17 @@ def table2(grid: GridMap, start: Cell, goal: Cell, seeds: int | Sequence[int] = 
                "improved_std": is_, "ratio": im / bm if bm else float("nan"), "paper_basic": pb, "paper_improved": pi,
                "paper_ratio": pi / pb if pb == pb else float("nan"),
                "astar_basic_rules": opt["basic_rules"] if key == "length" else float("nan"),
-               "astar_improved_rules": opt["improved_rules"] if key == "length" else float("nan")}
+               "astar_improved_rules": opt["improved_rules"] if key == "length" else float("nan"),
+               "basic_median": _median(b.values(key)), "improved_median": _median(i.values(key))}
         for name, rs in ex.items():
             row[f"{name}_mean"], row[f"{name}_std"] = _stats(rs.values(key))
         rows.append(row)
     return Table2(rows, b, i, opt, ex)
+
+
+def _median(v: np.ndarray) -> float:
+    v = v[np.isfinite(v)]
+    return float(np.median(v)) if len(v) else float("nan")
 
 
 def summarize(rs: RunSet, optimum: float | None = None) -> dict[str, Any]:
