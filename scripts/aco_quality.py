@@ -56,7 +56,7 @@ def movingai(bench: Path, rows: int, seeds: int, budgets: list[int]) -> list[dic
                             "optimal_mean": float(np.mean([s.optimal_length for s in chosen])), "runs": runs,
                             "gap_pct_mean": float(np.mean(gaps)) if gaps else float("nan"),
                             "gap_pct_median": float(np.median(gaps)) if gaps else float("nan"),
-                            "optimal_runs": float(np.mean(np.array(gaps) < 1e-6)) if gaps else 0.0,
+                            "optimal_runs": float(np.mean(np.array(gaps) < 1e-3)) if gaps else 0.0,  # scen lengths are rounded
                             "failures": fails, "ms_per_run": 1000 * (time.perf_counter() - t0) / runs})
                 print(X.to_markdown([out[-1]]).splitlines()[-1], flush=True)
     return out
