@@ -699,6 +699,7 @@ class AGVGridEnv(gym.Env):
         return cv.img
 
     def close(self) -> None:
+        """Close the matplotlib window of the human render mode, if open."""
         if self._fig is not None:
             import matplotlib.pyplot as plt
 

@@ -156,6 +156,7 @@ class World:
 
     @property
     def in_contact(self) -> bool:
+        """True while the AGV touches an obstacle or a wall."""
         return self._touching > 0
 
     # --- state -----------------------------------------------------------------------------------

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+Colour = tuple[int, int, int]
+
 FREE = (245, 245, 245)
 BLOCKED = (60, 60, 60)
 GRID = (215, 215, 215)
@@ -37,7 +39,7 @@ class Canvas:
         xy = np.asarray(xy, dtype=float).reshape(-1, 2)
         return np.column_stack((xy[:, 0] / self.l * self.px, (self.h - xy[:, 1] / self.l) * self.px))
 
-    def _stamp(self, cols: np.ndarray, rows: np.ndarray, colour, radius: int) -> None:
+    def _stamp(self, cols: np.ndarray, rows: np.ndarray, colour: Colour, radius: int) -> None:
         H, W = self.img.shape[:2]
         c0, r0 = np.floor(cols).astype(int), np.floor(rows).astype(int)
         for dr in range(-radius, radius + 1):
@@ -48,7 +50,7 @@ class Canvas:
                 ok = (r >= 0) & (r < H) & (c >= 0) & (c < W)
                 self.img[r[ok], c[ok]] = colour
 
-    def polyline(self, xy: np.ndarray, colour, radius: int = 1) -> None:
+    def polyline(self, xy: np.ndarray, colour: Colour, radius: int = 1) -> None:
         """Draw the segments joining consecutive world points."""
         p = self.to_px(xy)
         if len(p) == 0:
@@ -62,12 +64,13 @@ class Canvas:
         q = np.concatenate(pts)
         self._stamp(q[:, 0], q[:, 1], colour, radius)
 
-    def dots(self, xy: np.ndarray, colour, radius: int = 2) -> None:
+    def dots(self, xy: np.ndarray, colour: Colour, radius: int = 2) -> None:
+        """Draw a filled disc of ``radius`` pixels at each world point."""
         p = self.to_px(xy)
         if len(p):
             self._stamp(p[:, 0], p[:, 1], colour, radius)
 
-    def polygon(self, xy: np.ndarray, colour) -> None:
+    def polygon(self, xy: np.ndarray, colour: Colour) -> None:
         """Fill a convex polygon given by its world-frame corners (either orientation)."""
         p = self.to_px(xy)
         H, W = self.img.shape[:2]
@@ -86,7 +89,7 @@ class Canvas:
         mask = inside_pos | inside_neg
         self.img[r0:r1, c0:c1][mask] = colour
 
-    def square(self, centre_xy, half: float, colour) -> None:
+    def square(self, centre_xy: tuple[float, float], half: float, colour: Colour) -> None:
         """A filled axis-aligned square of half-size ``half`` (m) at a world point."""
         x, y = centre_xy
         self.polygon(np.array([(x - half, y - half), (x + half, y - half), (x + half, y + half), (x - half, y + half)]),

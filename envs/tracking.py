@@ -123,7 +123,8 @@ class PurePursuit:
         n = len(poly)
         seg = [math.hypot(poly[i + 1][0] - poly[i][0], poly[i + 1][1] - poly[i][1]) for i in range(n - 1)]
 
-        def turn(i: int) -> float:  # turning angle at poly[i], 0 < i < n - 1
+        def turn(i: int) -> float:
+            """Turning angle at poly[i], 0 < i < n - 1."""
             a = math.atan2(poly[i][1] - poly[i - 1][1], poly[i][0] - poly[i - 1][0])
             b = math.atan2(poly[i + 1][1] - poly[i][1], poly[i + 1][0] - poly[i][0])
             return abs(math.remainder(b - a, math.tau))

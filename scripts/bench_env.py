@@ -48,6 +48,7 @@ def bench_steps(env: gym.Env, actions: np.ndarray) -> tuple[float, list[tuple[fl
 
 
 def bench_parts(env: gym.Env, poses: list, actions: np.ndarray) -> dict[str, float]:
+    """Seconds per step of physics, rays, clearance (and pymunk rays), each timed alone at the recorded poses."""
     u = env.unwrapped
     g = u.grid
     out: dict[str, float] = {}
@@ -85,7 +86,8 @@ def bench_parts(env: gym.Env, poses: list, actions: np.ndarray) -> dict[str, flo
     return out
 
 
-def bench_reset(env_id: str, n: int, **kwargs) -> float:
+def bench_reset(env_id: str, n: int, **kwargs: object) -> float:
+    """Seconds per ``reset()`` of ``env_id``."""
     env = gym.make(env_id, **kwargs)
     env.reset(seed=0)
     t = time.perf_counter()
@@ -95,6 +97,7 @@ def bench_reset(env_id: str, n: int, **kwargs) -> float:
 
 
 def bench_reset_planning(n: int) -> float:
+    """Seconds per ``reset()`` of AGVGrid-v0 when A* runs every time (plan cache cleared)."""
     env = gym.make("AGVGrid-v0")
     env.reset(seed=0)
     total = 0.0
@@ -107,6 +110,7 @@ def bench_reset_planning(n: int) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark and print the table."""
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--steps", type=int, default=3000)
     p.add_argument("--repeats", type=int, default=5)
@@ -116,6 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     rows: dict[str, list[float]] = {}
 
     def add(key: str, value: float) -> None:
+        """Record one repeat's figure."""
         rows.setdefault(key, []).append(value)
 
     raw = gym.make("AGVGrid-v0", n_rays=args.rays).unwrapped
