@@ -34,6 +34,7 @@ INDICATORS: dict[str, str] = {
     "time_to_stable_s": "time until stable (s)",
     "run_time_s": "program run time (s)",
     "stuck_total": "stuck ants per run",
+    "clearance_min": "min clearance to obstacles",
     "success": "success rate",
 }
 
@@ -74,11 +75,21 @@ class RunSet:
 
 def run_seeds(grid: GridMap, start: Cell, goal: Cell, planner: str, seeds: Iterable[int], progress: Any = None,
               **options: Any) -> RunSet:
-    """Run ``planner`` once per seed (a tqdm bar, if given, is advanced once per run)."""
+    """Run ``planner`` once per seed (a tqdm bar, if given, is advanced once per run).
+
+    Each successful result gets ``stats["clearance_min"]`` / ``["clearance_mean"]``: the distance of
+    its centre line from obstacle squares (0 = it touches an obstacle corner), the safety claim.
+    """
+    from agv_aco.metrics import path_clearance
+
     seeds = [int(s) for s in seeds]
     results = []
     for s in seeds:
-        results.append(plan(grid, start, goal, planner=planner, seed=s, **options))
+        r = plan(grid, start, goal, planner=planner, seed=s, **options)
+        if r.success:
+            c = path_clearance(grid, r.path, walls=False)
+            r.stats["clearance_min"], r.stats["clearance_mean"] = c.minimum, c.mean
+        results.append(r)
         if progress is not None:
             progress.update(1)
     return RunSet(planner, dict(options), seeds, results)
@@ -166,7 +177,8 @@ def _median(v: np.ndarray) -> float:
 def summarize(rs: RunSet, optimum: float | None = None) -> dict[str, Any]:
     """One row of means and stds of a run set (plus the gap to ``optimum`` when given)."""
     row: dict[str, Any] = {"planner": rs.planner, "runs": len(rs.results)}
-    for key in ("length", "turns", "iterations_to_stable", "time_to_stable_s", "run_time_s", "stuck_total", "success"):
+    for key in ("length", "turns", "iterations_to_stable", "time_to_stable_s", "run_time_s", "stuck_total", "success",
+                "clearance_min"):
         row[f"{key}_mean"], row[f"{key}_std"] = _stats(rs.values(key))
     if optimum is not None:
         row["astar"] = optimum

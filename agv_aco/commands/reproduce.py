@@ -114,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
                          out=out / "convergence.png")
     rows = X.ablation(grid, start, goal, args.seeds, args.ants, args.iterations, variants=X.BASELINES, progress=progress)
     variant_cols = ["variant", "length_mean", "length_std", "astar", "gap_pct", "optimal_runs", "turns_mean",
-                    "iterations_to_stable_mean", "stuck_total_mean", "run_time_s_mean"]
+                    "iterations_to_stable_mean", "stuck_total_mean", "clearance_min_mean", "run_time_s_mean"]
     md = X.to_markdown(rows, variant_cols)
     print(f"\nBasic ACO readings beside the improved one ({args.seeds} seeds; A* under each row's rules)")
     print(md)
