@@ -154,9 +154,11 @@ class AGVGridEnv(gym.Env):
     footprint to the nearest obstacle square or wall, now), ``min_clearance`` and ``mean_clearance``
     (over the episode's steps), ``distance_travelled`` (m), ``waypoint_index`` (waypoints passed,
     i.e. the index of the next one; the start counts as passed), ``n_waypoints``, ``path_length`` (m),
-    ``path_progress`` (m along the path), ``turns`` (direction changes of the driven trajectory,
-    counted on its 8-way quantised direction of travel like the plan's turns), ``pose`` ``(x, y,
-    heading)`` in the paper's frame, ``velocity`` ``(speed, yaw_rate)``, ``time_s``.
+    ``path_progress`` (m along the path), ``path_deviation`` and ``max_path_deviation`` (m from the
+    AGV's centre to its projection on the path, now and over the episode; 0 goal-only), ``turns``
+    (direction changes of the driven trajectory, counted on its 8-way quantised direction of travel
+    like the plan's turns), ``pose`` ``(x, y, heading)`` in the paper's frame, ``velocity``
+    ``(speed, yaw_rate)``, ``time_s``.
 
     ## Arguments
 
@@ -426,6 +428,7 @@ class AGVGridEnv(gym.Env):
         self._last_contact = 0.0
         self._success = False
         self._update_progress(x, y)
+        self._dev = self._max_dev = self._deviation(x, y)
         self._phi = self._potential(x, y)
         c = self._clearance(x, y, heading)
         self._min_clear, self._sum_clear, self._n_clear = c, c, 1
@@ -509,6 +512,11 @@ class AGVGridEnv(gym.Env):
             else:
                 break
 
+    def _deviation(self, x: float, y: float) -> float:
+        if self._path_xy is None:
+            return 0.0
+        return math.hypot(self._proj[0] - x, self._proj[1] - y)
+
     def _potential(self, x: float, y: float) -> float:
         if self._path_xy is None:
             return -math.hypot(self._goal_xy[0] - x, self._goal_xy[1] - y)
@@ -557,6 +565,8 @@ class AGVGridEnv(gym.Env):
         self._last_xy = (x, y)
         self._trace.append((x, y))
         self._update_progress(x, y)
+        self._dev = self._deviation(x, y)
+        self._max_dev = max(self._max_dev, self._dev)
         phi = self._potential(x, y)
         c = self._clearance(x, y, th)
         self._clear_now = c
@@ -631,6 +641,8 @@ class AGVGridEnv(gym.Env):
             "n_waypoints": len(self.path) if self.path is not None else 0,
             "path_length": self._path_len,
             "path_progress": self._s,
+            "path_deviation": self._dev,
+            "max_path_deviation": self._max_dev,
             "turns": self._turns,
             "pose": (x, y, heading),
             "velocity": (v, yr),

@@ -278,3 +278,18 @@ def test_pickle_and_deepcopy() -> None:
     fresh = pickle.loads(pickle.dumps(env))
     b = [fresh.reset(seed=9)[0]] + [fresh.step(np.array([0.7, -0.2]))[0] for _ in range(5)]
     assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+
+
+@pytest.mark.parametrize(("obs_mode", "policy"), [("flat", "MlpPolicy"), ("dict", "MultiInputPolicy")])
+def test_sb3_ppo_trains_on_it(obs_mode: str, policy: str) -> None:
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    torch.set_num_threads(1)
+    venv = make_vec_env("AGVGridRandom-v0", n_envs=2, seed=0, env_kwargs={"obs_mode": obs_mode})
+    model = PPO(policy, venv, n_steps=32, batch_size=32, n_epochs=1, seed=0, device="cpu")
+    model.learn(64)
+    action, _ = model.predict(venv.reset(), deterministic=True)
+    assert action.shape == (2, 2)
+    venv.close()

@@ -27,7 +27,7 @@ def test_follows_the_astar_path_on_the_default_map(from_state: bool) -> None:
     env = gym.make("AGVGrid-v0")
     info = drive(env, PurePursuit.from_env(env), from_state, seed=0)
     assert info["is_success"] and info["collisions"] == 0 and info["contact_time_s"] == 0.0
-    assert info["min_clearance"] > 0.05
+    assert info["min_clearance"] > 0.05 and info["max_path_deviation"] < 0.3
     assert info["waypoint_index"] >= info["n_waypoints"] - 1
     assert info["distance_travelled"] == pytest.approx(info["path_length"], rel=0.1)
 
