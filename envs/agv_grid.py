@@ -168,7 +168,8 @@ class AGVGridEnv(gym.Env):
     ``planner_options``, ``footprint``, ``mass``, drive limits, ``n_rays``, ``ray_range``,
     ``n_waypoints``, ``physics_dt``, ``frame_skip``, ``time_limit``, ``terminate_on_collision``,
     tolerances, ``reward_weights``, ``obs_mode``, ``render_mode`` ("rgb_array" or "human").
-    ``reset(options=...)`` takes ``map``, ``start``, ``goal`` and ``waypoints`` for one episode.
+    ``reset(options=...)`` takes ``map``, ``start``, ``goal`` and ``waypoints`` for one episode (a
+    ``map`` without ``waypoints`` drops the configured waypoints: the planner plans on it).
 
     ## Version History
 
@@ -244,7 +245,7 @@ class AGVGridEnv(gym.Env):
 
         self._map_source = self._parse_map(cfg["map"], "map")
         self.grid: GridMap = self._map_source if isinstance(self._map_source, GridMap) else self._draw_random_map(
-            np.random.default_rng(0), None, None)
+            self._map_source, np.random.default_rng(0), None, None)  # a placeholder until reset
         self._start_cfg = self._parse_cell_arg(cfg["start"], "start")
         self._goal_cfg = self._parse_cell_arg(cfg["goal"], "goal")
         self._waypoints_cfg = self._parse_path_arg(cfg["waypoints"], "waypoints")
@@ -325,8 +326,8 @@ class AGVGridEnv(gym.Env):
             raise ValueError(f"waypoints must run from start {start} to goal {goal}, got {waypoints[0]} .. {waypoints[-1]}")
         return start, goal, waypoints
 
-    def _draw_random_map(self, rng: np.random.Generator, start: Cell | None, goal: Cell | None) -> GridMap:
-        src = self._map_source
+    @staticmethod
+    def _draw_random_map(src: dict, rng: np.random.Generator, start: Cell | None, goal: Cell | None) -> GridMap:
         h, w = src["size"]
         s = (0, 0) if start is None else start
         g = (h - 1, w - 1) if goal is None else goal
@@ -372,8 +373,10 @@ class AGVGridEnv(gym.Env):
             raise ValueError(f"reset options take keys map, start, goal, waypoints; got unknown {bad}")
         start_arg = self._parse_cell_arg(options["start"], "options['start']") if "start" in options else self._start_cfg
         goal_arg = self._parse_cell_arg(options["goal"], "options['goal']") if "goal" in options else self._goal_cfg
-        wp_arg = self._parse_path_arg(options["waypoints"], "options['waypoints']") if "waypoints" in options \
-            else self._waypoints_cfg
+        if "waypoints" in options:
+            wp_arg = self._parse_path_arg(options["waypoints"], "options['waypoints']")
+        else:  # a new map without new waypoints: plan (or go goal-only) rather than reuse the configured path
+            wp_arg = None if "map" in options else self._waypoints_cfg
         src = self._parse_map(options["map"], "options['map']") if "map" in options else self._map_source
         if isinstance(src, GridMap):
             grid = src
@@ -383,11 +386,7 @@ class AGVGridEnv(gym.Env):
             g = self._norm_cell(GridMap(np.zeros((h, w), bool)), goal_arg) if goal_arg is not None else None
             if wp_arg is not None:
                 s, g = s or wp_arg[0], g or wp_arg[-1]
-            self._map_source, keep = src, self._map_source
-            try:
-                grid = self._draw_random_map(self.np_random, s, g)
-            finally:
-                self._map_source = keep
+            grid = self._draw_random_map(src, self.np_random, s, g)
         start, goal, path = self._resolve_task(grid, start_arg, goal_arg, wp_arg)
         if path is None and self.planner is not None:
             path = self._plan(grid, start, goal)

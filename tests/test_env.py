@@ -104,6 +104,9 @@ def test_reset_options_set_map_start_goal_waypoints() -> None:
     path = [(5, 0), (5, 1), (5, 2), (4, 3)]
     env.reset(options={"map": open_map, "waypoints": path})
     assert u.path == path and u.goal == (4, 3) and info["path_length"] > 0
+    env2 = AGVGridEnv(map=open_map, waypoints=path)
+    env2.reset(options={"map": GridMap(np.zeros((4, 4), bool))})  # the configured path is not reused
+    assert env2.path[0] == (0, 0) and env2.path[-1] == (3, 3)
     env.reset()  # back to the configured default map
     assert u.grid.name == "default-20x20"
     with pytest.raises(ValueError, match="goal"):
