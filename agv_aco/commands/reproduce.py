@@ -63,6 +63,7 @@ def format_table2(rows: list[dict[str, Any]]) -> list[dict[str, str]]:
             "ratio impr/basic": X._fmt(r["ratio"]), "paper basic": X._fmt(r["paper_basic"]),
             "paper improved": X._fmt(r["paper_improved"]), "paper ratio": X._fmt(r["paper_ratio"]),
             "A* optimum (basic / improved rules)": opt,
+            "medians basic / improved": f"{X._fmt(r['basic_median'], digits)} / {X._fmt(r['improved_median'], digits)}",
         })
     return out
 
@@ -92,7 +93,8 @@ def run(args: argparse.Namespace) -> int:
     md = X.to_markdown(shown)
     header = (f"Table 2 on {grid.name or args.map} ({grid.height}x{grid.width}), {start} -> {goal}: {args.seeds} seeds, "
               f"M = {args.ants}, NC_max = {args.iterations}; basic = {args.basic}, improved = {args.improved}. "
-              "Times are this machine's seconds (the paper's are MATLAB's): compare ratios.")
+              "Times are this machine's seconds (the paper's are MATLAB's): compare ratios; "
+              "the medians are robust to other load on the machine.")
     print(header)
     print(md)
     _save(t2.rows, out, "table2", f"{header}\n\n{md}\n\nReproduce: `{command}`")
