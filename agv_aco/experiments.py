@@ -241,7 +241,11 @@ def random_maps(n: int, size: int = 20, density: float = 0.3, seed: int = 1000) 
     """``n`` seeded random maps (map k uses seed ``seed + k``), start top-left and goal bottom-right connected."""
     from agv_aco.maps import random_map
 
-    return [random_map(size, size, density, seed=seed + k) for k in range(n)]
+    out = []
+    for k in range(n):
+        g = random_map(size, size, density, seed=seed + k)
+        out.append(GridMap(g.occupancy, g.cell_size, f"random-{size}x{size}-{density:g}-seed{seed + k}"))
+    return out
 
 
 def multi_map(maps: Sequence[GridMap], seeds: int | Sequence[int] = 30, ants: int = 50, iterations: int = 50,
