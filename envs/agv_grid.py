@@ -26,7 +26,7 @@ from envs.render import (
     TRACE,
     Canvas,
 )
-from envs.sensors import cast_rays_into, footprint_clearance, footprint_corners
+from envs.sensors import footprint_clearance, footprint_corners, observe_into
 
 #: reward weights: per metre of potential gain, per new collision, per second in contact, per second, at the goal
 DEFAULT_REWARD_WEIGHTS: dict[str, float] = {"progress": 1.0, "collision": -10.0, "contact": -1.0, "time": -0.1, "goal": 10.0}
@@ -422,7 +422,6 @@ class AGVGridEnv(gym.Env):
         self._cand_oct: int | None = None
         self._cand_dist = 0.0
         self._trace = [(x, y)]
-        self._rays = np.empty(self.n_rays)
         self._last_collisions = 0
         self._last_contact = 0.0
         self._success = False
@@ -458,6 +457,7 @@ class AGVGridEnv(gym.Env):
     def _setup_path(self) -> None:
         gx, gy = self.grid.centre(self.goal)
         self._goal_xy = (gx, gy)
+        self._goal_arr = np.array([gx, gy])
         if self.path is None:
             self._path_xy = None
             self._wp = np.array([[gx, gy]])
@@ -592,33 +592,14 @@ class AGVGridEnv(gym.Env):
         return obs, float(reward), bool(terminated), bool(truncated), self._info(x, y, th)
 
     # --- observation and info --------------------------------------------------------------------
-    def _body(self, px: np.ndarray, py: np.ndarray, x: float, y: float, c: float, s: float) -> tuple[np.ndarray, np.ndarray]:
-        dx, dy = px - x, py - y
-        bx, by = c * dx + s * dy, -s * dx + c * dy
-        norm = np.hypot(bx, by)
-        f = np.minimum(1.0, self.obs_distance_clip / np.maximum(norm, 1e-12))
-        return bx * f, by * f
-
-    def _observe(self, x: float, y: float, heading: float):
+    def _observe(self, x: float, y: float, heading: float) -> Any:
         g = self.grid
-        cast_rays_into(g.occupancy, g.cell_size, x, y, heading, self._angles, self.ray_range, self._rays)
-        c, s = math.cos(heading), math.sin(heading)
-        k = self.n_waypoints
-        wp = self._wp
-        i0 = min(self._wi, len(wp) - 1)
-        idx = np.minimum(np.arange(i0, i0 + k), len(wp) - 1)
-        pts = np.empty((k + 1, 2))
-        pts[0] = self._goal_xy
-        pts[1:] = wp[idx]
-        bx, by = self._body(pts[:, 0], pts[:, 1], x, y, c, s)
         v, w = self.world.velocity
         obs = np.empty(len(self._obs_low), dtype=np.float32)
-        n2 = 2 * (k + 1)
-        obs[0:n2:2] = bx
-        obs[1:n2:2] = by
-        obs[n2:n2 + 4] = (v, w, c, s)
-        obs[n2 + 4:] = self._rays
-        np.clip(obs, self._obs_low, self._obs_high, out=obs)
+        observe_into(obs, g.occupancy, g.cell_size, x, y, heading, v, w, self._angles, self.ray_range, self._goal_arr,
+                     self._wp, min(self._wi, len(self._wp) - 1), self.n_waypoints, self.obs_distance_clip,
+                     self._obs_low, self._obs_high)
+        self._last_obs = obs
         if self.obs_mode == "flat":
             return obs
         sl = self.obs_slices
@@ -700,7 +681,8 @@ class AGVGridEnv(gym.Env):
         cv.polyline(np.asarray(self._trace), TRACE, 0)
         if self.world is not None:
             x, y, th = self.world.pose
-            ends = np.column_stack((x + self._rays * np.cos(th + self._angles), y + self._rays * np.sin(th + self._angles)))
+            rays = self._last_obs[self.obs_slices["rays"]].astype(np.float64)
+            ends = np.column_stack((x + rays * np.cos(th + self._angles), y + rays * np.sin(th + self._angles)))
             for e in ends:
                 cv.polyline(np.array([(x, y), e]), RAY, 0)
             cv.polygon(footprint_corners(x, y, th, self.spec_agv.length, self.spec_agv.width), AGV)

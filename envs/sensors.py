@@ -172,3 +172,31 @@ def footprint_corners(x: float, y: float, heading: float, length: float, width: 
     for k, (sl, sw) in enumerate(((hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw))):
         out[k] = (x + sl * ux - sw * uy, y + sl * uy + sw * ux)
     return out
+
+
+@numba.njit(cache=True)
+def observe_into(obs: np.ndarray, occ: np.ndarray, l: float, x: float, y: float, heading: float, speed: float,
+                 yaw_rate: float, angles: np.ndarray, max_range: float, goal: np.ndarray, waypoints: np.ndarray,
+                 first: int, k: int, clip: float, low: np.ndarray, high: np.ndarray) -> None:
+    """Fill a flat observation: goal, the K waypoints from index ``first`` (body frame), velocity, heading, rays."""
+    c, s = math.cos(heading), math.sin(heading)
+    n_wp = waypoints.shape[0]
+    for j in range(k + 1):
+        if j == 0:
+            px, py = goal[0], goal[1]
+        else:
+            i = min(first + j - 1, n_wp - 1)
+            px, py = waypoints[i, 0], waypoints[i, 1]
+        dx, dy = px - x, py - y
+        bx, by = c * dx + s * dy, -s * dx + c * dy
+        norm = math.sqrt(bx * bx + by * by)
+        if norm > clip:
+            bx, by = bx * clip / norm, by * clip / norm
+        obs[2 * j], obs[2 * j + 1] = bx, by
+    base = 2 * (k + 1)
+    obs[base], obs[base + 1], obs[base + 2], obs[base + 3] = speed, yaw_rate, c, s
+    for r in range(angles.shape[0]):
+        a = heading + angles[r]
+        obs[base + 4 + r] = _ray(occ, l, x, y, math.cos(a), math.sin(a), max_range)
+    for i in range(obs.shape[0]):
+        obs[i] = min(high[i], max(low[i], obs[i]))
