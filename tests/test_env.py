@@ -296,3 +296,19 @@ def test_sb3_ppo_trains_on_it(obs_mode: str, policy: str) -> None:
     action, _ = model.predict(venv.reset(), deterministic=True)
     assert action.shape == (2, 2)
     venv.close()
+
+
+def test_observation_content_in_the_body_frame() -> None:
+    env = AGVGridEnv(map=GridMap(np.zeros((1, 10), bool)), start=(0, 0), goal=(0, 9), n_rays=4, n_waypoints=3,
+                     obs_distance_clip=8.0)
+    obs, info = env.reset(seed=0)
+    sl = env.obs_slices
+    assert info["pose"] == pytest.approx((0.5, 0.5, 0.0))
+    assert obs[sl["goal"]] == pytest.approx([8.0, 0.0])  # 9 m ahead, clipped to 8 m, direction kept
+    assert obs[sl["waypoints"]] == pytest.approx([1, 0, 2, 0, 3, 0])
+    assert obs[sl["velocity"]] == pytest.approx([0, 0]) and obs[sl["heading"]] == pytest.approx([1, 0])
+    assert obs[sl["rays"]] == pytest.approx([5.0, 0.5, 0.5, 0.5])  # ahead (capped), left, behind, right
+    env = AGVGridEnv(map=GridMap(np.zeros((1, 10), bool)), start=(0, 9), goal=(0, 0), obs_mode="dict", n_waypoints=2)
+    obs, _ = env.reset(seed=0)  # facing west now: the goal is still straight ahead
+    assert obs["goal"] == pytest.approx([9.0, 0.0]) and obs["waypoints"] == pytest.approx([1, 0, 2, 0])
+    assert obs["heading"] == pytest.approx([-1, 0], abs=1e-6)
