@@ -283,6 +283,21 @@ def aggregate(rows: Sequence[dict[str, Any]], by: str = "planner") -> list[dict[
     return out
 
 
+def paired_ratios(rows: Sequence[dict[str, Any]], basic: str, improved: str) -> list[dict[str, Any]]:
+    """Per map improved/basic ratio of each indicator's mean, then the mean over maps, beside the paper's ratio."""
+    b = {r["map_index"]: r for r in rows if r["planner"] == basic}
+    i = {r["map_index"]: r for r in rows if r["planner"] == improved}
+    keys = sorted(set(b) & set(i))
+    out = []
+    for key in ("length", "turns", "iterations_to_stable", "time_to_stable_s", "run_time_s"):
+        ratios = np.array([i[k][f"{key}_mean"] / b[k][f"{key}_mean"] for k in keys], dtype=float)
+        pb, pi = PAPER_TABLE2[key]
+        out.append({"indicator": INDICATORS[key], "maps": len(keys), "ratio_mean": float(np.nanmean(ratios)),
+                    "ratio_min": float(np.nanmin(ratios)), "ratio_max": float(np.nanmax(ratios)),
+                    "improved_better_maps": int(np.sum(ratios < 1.0)), "paper_ratio": pi / pb})
+    return out
+
+
 def sweep_rho(grid: GridMap, start: Cell, goal: Cell, rhos: Sequence[float] = (0.1, 0.2, 0.3, 0.4, 0.5),
               seeds: int = 30, planners: Sequence[str] = ("aco-basic", "aco-improved"), ants: int = 50,
               iterations: int = 50, maps: Sequence[GridMap] = (), progress: bool = False) -> list[dict[str, Any]]:

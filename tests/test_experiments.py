@@ -54,6 +54,9 @@ def test_multi_map_and_aggregate():
     agg = X.aggregate(rows)
     assert [a["planner"] for a in agg] == ["aco-basic", "aco-improved"] and agg[0]["maps"] == 2
     assert X.random_maps(2, size=8)[1].occupancy.tolist() == maps[1].occupancy.tolist()
+    ratios = X.paired_ratios(rows, "aco-basic", "aco-improved")
+    assert [r["indicator"] for r in ratios][0] == "path length" and ratios[0]["maps"] == 2
+    assert ratios[2]["paper_ratio"] == pytest.approx(9 / 16)
 
 
 def test_sweep_rho(task):
@@ -79,7 +82,7 @@ def test_reproduce_cli_end_to_end(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "path length" in text and "35.100" in text and "Ablation" in text
     for name in ("table2.csv", "table2.json", "table2.md", "figure7_paths.png", "convergence.png", "multimap.csv",
-                 "multimap_summary.md", "ablation.csv", "summary.json"):
+                 "multimap_summary.md", "multimap_ratios.md", "ablation.csv", "baselines.md", "summary.json"):
         assert (out / name).is_file(), name
     summary = json.loads((out / "summary.json").read_text())
     assert summary["seeds"] == 2 and summary["improved_best"]["success"]

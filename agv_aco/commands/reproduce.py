@@ -135,7 +135,13 @@ def run(args: argparse.Namespace) -> int:
         _save(rows, out, "multimap", X.to_markdown(rows, ["map", "planner", "length_mean", "astar", "gap_pct",
                                                          "optimal_runs", "turns_mean", "iterations_to_stable_mean"]))
         _save(agg, out, "multimap_summary", md)
+        ratios = X.paired_ratios(rows, bname, iname)
+        md = X.to_markdown(ratios)
+        print(f"\nPaired ratios {iname}/{bname} per map (mean, min, max over maps; maps where improved is lower)")
+        print(md)
+        _save(ratios, out, "multimap_ratios", md)
         summary["multimap"] = agg
+        summary["multimap_ratios"] = ratios
     if args.ablation:
         rows = X.ablation(grid, start, goal, args.seeds, args.ants, args.iterations, progress=progress)
         md = X.to_markdown(rows, variant_cols)
