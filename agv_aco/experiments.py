@@ -8,6 +8,7 @@ reproducible; ``progress=True`` shows a tqdm bar on stderr.
 from __future__ import annotations
 
 import csv
+import gc
 import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -85,7 +86,13 @@ def run_seeds(grid: GridMap, start: Cell, goal: Cell, planner: str, seeds: Itera
     seeds = [int(s) for s in seeds]
     results = []
     for s in seeds:
-        r = plan(grid, start, goal, planner=planner, seed=s, **options)
+        was_enabled = gc.isenabled()
+        gc.disable()  # as timeit does: a collection of a large heap would land in one run's time
+        try:
+            r = plan(grid, start, goal, planner=planner, seed=s, **options)
+        finally:
+            if was_enabled:
+                gc.enable()
         if r.success:
             c = path_clearance(grid, r.path, walls=False)
             r.stats["clearance_min"], r.stats["clearance_mean"] = c.minimum, c.mean
