@@ -6,7 +6,7 @@ Every figure is the median over ``--repeats`` runs. The split times each part al
 of a recorded random-action run: ``physics`` is ``World.step`` for ``frame_skip`` substeps,
 ``rays`` the numba ray march, ``clearance`` the footprint clearance, ``rest`` the remainder of
 ``env.step`` (observation, reward, progress, info). ``pymunk rays`` is the same rays cast with
-pymunk's ``segment_query_first``, for comparison.
+pymunk's ``segment_query_first``, for comparison; ``tracker`` is one call of the pure-pursuit tracker.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ import pymunk
 
 import envs  # noqa: F401
 from envs.sensors import cast_rays_into, footprint_clearance
+from envs.tracking import PurePursuit
 
 
 def _actions(n: int, seed: int) -> np.ndarray:
@@ -86,6 +87,25 @@ def bench_parts(env: gym.Env, poses: list, actions: np.ndarray) -> dict[str, flo
     return out
 
 
+def bench_tracker(env: gym.Env, n: int) -> tuple[float, float]:
+    """Seconds per ``PurePursuit`` call and per env step while the tracker drives the default A* path."""
+    tracker = PurePursuit.from_env(env)
+    obs, _ = env.reset(seed=0)
+    tracker.reset()
+    t_act = t_step = 0.0
+    for _ in range(n):
+        t0 = time.perf_counter()
+        a = tracker(obs)
+        t1 = time.perf_counter()
+        obs, _, term, trunc, _ = env.step(a)
+        t_step += time.perf_counter() - t1
+        t_act += t1 - t0
+        if term or trunc:
+            obs, _ = env.reset()
+            tracker.reset()
+    return t_act / n, t_step / n
+
+
 def bench_reset(env_id: str, n: int, **kwargs: object) -> float:
     """Seconds per ``reset()`` of ``env_id``."""
     env = gym.make(env_id, **kwargs)
@@ -132,6 +152,8 @@ def main(argv: list[str] | None = None) -> int:
         add("env.step, gym.make (checker + order wrappers)", bench_steps(wrapped, actions)[0])
         for k, v in bench_parts(raw, poses, actions).items():
             add(k, v)
+        act_s, _ = bench_tracker(raw, args.steps)
+        add("PurePursuit tracker(obs)", act_s)
         add("reset, fixed map (A* path cached)", bench_reset("AGVGrid-v0", 200, n_rays=args.rays))
         add("reset, fixed map, planning A* each time", bench_reset_planning(100))
         add("reset, new random 20x20 map + A*", bench_reset("AGVGridRandom-v0", 50, n_rays=args.rays))
@@ -145,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     print("| part | us per step / ms per reset | share of step |")
     print("|---|---:|---:|")
     for key in ("env.step, unwrapped", "env.step, gym.make (checker + order wrappers)", "physics", "rays", "clearance",
-                "rest (obs, reward, progress, info)", "pymunk rays"):
+                "rest (obs, reward, progress, info)", "pymunk rays", "PurePursuit tracker(obs)"):
         share = f"{100 * med[key] / step:.0f}%" if key in ("physics", "rays", "clearance", "rest (obs, reward, progress, info)") \
             else ""
         print(f"| {key} | {med[key] * 1e6:.1f} us | {share} |")
