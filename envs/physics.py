@@ -144,10 +144,11 @@ class World:
         self.collisions = 0
         self.contact_time = 0.0
         self._touching = 0
+        self._resumed_contact = False  # restored from a pickle while touching: the next begin is not new
 
     # --- collision callbacks (bound methods, so the world pickles by rebuilding) ------------------
     def _on_begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
-        if self._touching == 0:
+        if self._touching == 0 and not self._resumed_contact:
             self.collisions += 1
         self._touching += 1
 
@@ -190,6 +191,7 @@ class World:
             control.velocity = (r.x * self.v_cmd, r.y * self.v_cmd)
             control.angular_velocity = self.w_cmd
             space.step(dt)
+            self._resumed_contact = False
             if self._touching:
                 self.contact_time += dt
         self.time += n * dt
@@ -201,6 +203,7 @@ class World:
             "grid": self.grid, "spec": self.spec, "dt": self.dt, "iterations": self.iterations,
             "pose": (b.position.x, b.position.y, b.angle), "vel": (b.velocity.x, b.velocity.y, b.angular_velocity),
             "cmd": (self.v_cmd, self.w_cmd), "counters": (self.time, self.collisions, self.contact_time),
+            "touching": self._touching > 0,
         }
 
     def __setstate__(self, state: dict) -> None:
@@ -211,3 +214,4 @@ class World:
         self.body.angular_velocity = w
         self.v_cmd, self.w_cmd = state["cmd"]
         self.time, self.collisions, self.contact_time = state["counters"]
+        self._resumed_contact = state["touching"]

@@ -143,3 +143,12 @@ def test_footprint_clearance_matches_brute_force() -> None:
         assert ours == pytest.approx(_sampled_clearance(g.occupancy, x, y, th, 0.6, 0.4), abs=0.01)
     # overlapping an obstacle square: 0
     assert footprint_clearance(g.occupancy, 1.0, *g.centre((0, 4)), 0.0, 1.5, 0.4) == 0.0
+
+
+def test_a_world_pickled_in_contact_does_not_count_a_new_collision() -> None:
+    world = World(GridMap(np.zeros((3, 4), bool)), pose=(2.0, 1.5, 0.0))
+    world.step(1.0, 0.0, 150)
+    assert world.in_contact and world.collisions == 1
+    clone = pickle.loads(pickle.dumps(world))
+    clone.step(1.0, 0.0, 10)
+    assert clone.in_contact and clone.collisions == 1 and clone.contact_time > world.contact_time
