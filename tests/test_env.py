@@ -34,6 +34,15 @@ def test_checkers_pass(env_id: str, obs_mode: str) -> None:
     env.close()
 
 
+def test_module_prefixed_id_works_in_a_fresh_interpreter() -> None:
+    import subprocess
+    import sys
+
+    code = "import gymnasium as gym; env = gym.make('envs:AGVGrid-v0'); print(env.reset(seed=0)[0].shape)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd="/")
+    assert out.returncode == 0 and "(32,)" in out.stdout, out.stderr
+
+
 def test_registration_is_idempotent_and_module_ids_work() -> None:
     envs.register_envs()
     import importlib
