@@ -13,7 +13,10 @@ import numba
 import numpy as np
 
 from agv_aco.grid import DIRECTION_OFFSETS, SQRT2, GridMap
-from agv_aco.moves import DEAD_CORNER_MODES, move_matrix, neighbour_table
+from agv_aco.moves import DEAD_CORNER_MODES, move_matrix
+
+_DR = DIRECTION_OFFSETS[:, 0].copy()
+_DC = DIRECTION_OFFSETS[:, 1].copy()
 
 
 @numba.njit(cache=True, inline="always")
@@ -22,30 +25,27 @@ def _before(f1, g1, f2, g2):
     return f1 < f2 or (f1 == f2 and g1 > g2)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _heap_push(keys, vals, size, f, g, val):
-    if size >= keys.shape[0]:
-        nk = np.empty((keys.shape[0] * 2, 2))
-        nv = np.empty(keys.shape[0] * 2, dtype=np.int64)
-        nk[:size] = keys[:size]
-        nv[:size] = vals[:size]
-        keys, vals = nk, nv
+    """Sift (f, g, val) up into the heap of ``size`` entries; capacity is the caller's job."""
     i = size
     while i > 0:
         p = (i - 1) >> 1
         if not _before(f, g, keys[p, 0], keys[p, 1]):
             break
-        keys[i] = keys[p]
+        keys[i, 0] = keys[p, 0]
+        keys[i, 1] = keys[p, 1]
         vals[i] = vals[p]
         i = p
     keys[i, 0] = f
     keys[i, 1] = g
     vals[i] = val
-    return keys, vals, size + 1
+    return size + 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _heap_pop(keys, vals, size):
+    """Remove the top entry; returns (its value, the new size)."""
     top_v = vals[0]
     size -= 1
     f, g, val = keys[size, 0], keys[size, 1], vals[size]
@@ -58,7 +58,8 @@ def _heap_pop(keys, vals, size):
             c += 1
         if not _before(keys[c, 0], keys[c, 1], f, g):
             break
-        keys[i] = keys[c]
+        keys[i, 0] = keys[c, 0]
+        keys[i, 1] = keys[c, 1]
         vals[i] = vals[c]
         i = c
     if size > 0:
@@ -69,9 +70,14 @@ def _heap_pop(keys, vals, size):
 
 
 @numba.njit(cache=True)
-def _search(d, nb, width, start, goal, weight, cell_size):
-    """Best-first search; weight 1 gives A*, weight 0 Dijkstra. Returns (path, length, expanded)."""
-    n = d.shape[0]
+def _search(mask, steps, width, start, goal, weight, cell_size):
+    """Best-first search; weight 1 gives A*, weight 0 Dijkstra. Returns (path, length, expanded).
+
+    ``mask[u]`` has bit k set when the move in direction k is allowed; ``steps[k]`` is its length.
+    A byte per cell instead of D's 64 keeps the search in cache on 512x512 maps.
+    """
+    n = mask.shape[0]
+    offsets = _DR * width + _DC
     g = np.full(n, np.inf)
     parent = np.full(n, -1, dtype=np.int64)
     closed = np.zeros(n, dtype=np.bool_)
@@ -79,7 +85,7 @@ def _search(d, nb, width, start, goal, weight, cell_size):
     vals = np.empty(1024, dtype=np.int64)
     gr, gc = goal // width, goal % width
     g[start] = 0.0
-    keys, vals, size = _heap_push(keys, vals, 0, 0.0, 0.0, start)
+    size = _heap_push(keys, vals, 0, 0.0, 0.0, start)
     expanded = 0
     while size > 0:
         u, size = _heap_pop(keys, vals, size)
@@ -90,11 +96,13 @@ def _search(d, nb, width, start, goal, weight, cell_size):
         if u == goal:
             break
         gu = g[u]
+        ur, uc = u // width, u % width
+        mu = mask[u]
         for k in range(8):
-            step = d[u, k]
-            if step == np.inf:
+            if not (mu >> k) & 1:
                 continue
-            v = nb[u, k]
+            step = steps[k]
+            v = u + offsets[k]
             if closed[v]:
                 continue
             nd = gu + step
@@ -103,10 +111,16 @@ def _search(d, nb, width, start, goal, weight, cell_size):
                 parent[v] = u
                 h = 0.0
                 if weight > 0.0:
-                    dr = abs(v // width - gr)
-                    dc = abs(v % width - gc)
+                    dr = abs(ur + _DR[k] - gr)
+                    dc = abs(uc + _DC[k] - gc)
                     h = (max(dr, dc) + (SQRT2 - 1.0) * min(dr, dc)) * cell_size * weight
-                keys, vals, size = _heap_push(keys, vals, size, nd + h, nd, v)
+                if size == keys.shape[0]:
+                    grown_k = np.empty((2 * size, 2))
+                    grown_v = np.empty(2 * size, dtype=np.int64)
+                    grown_k[:size] = keys
+                    grown_v[:size] = vals
+                    keys, vals = grown_k, grown_v
+                size = _heap_push(keys, vals, size, nd + h, nd, v)
     if not closed[goal]:
         return np.empty(0, dtype=np.int64), np.inf, expanded
     count = 1
@@ -122,6 +136,16 @@ def _search(d, nb, width, start, goal, weight, cell_size):
     return path, g[goal], expanded
 
 
+def _move_mask(grid: GridMap, d: np.ndarray, key: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """The allowed moves of D as one bit per direction, and the length of a step in each direction."""
+    cache_key = ("astar-mask", *key)
+    if cache_key not in grid._cache:
+        bits = (np.isfinite(d).astype(np.uint8) << np.arange(8, dtype=np.uint8)).sum(axis=1).astype(np.uint8)
+        steps = np.where(np.arange(8) % 2 == 0, SQRT2, 1.0) * grid.cell_size
+        grid._cache[cache_key] = (bits, steps)
+    return grid._cache[cache_key]
+
+
 def _run(grid: GridMap, start: tuple[int, int], goal: tuple[int, int], weight: float,
          corner_cutting: bool, dead_corners: str):
     from agv_aco.planners.base import make_result  # local: base imports the planners
@@ -132,7 +156,8 @@ def _run(grid: GridMap, start: tuple[int, int], goal: tuple[int, int], weight: f
     s, e = grid.index(start), grid.index(goal)
     d = move_matrix(grid, bool(corner_cutting), dead_corners, e)
     t1 = time.perf_counter()
-    idx, length, expanded = _search(d, neighbour_table(grid), grid.width, s, e, weight, grid.cell_size)
+    mask, steps = _move_mask(grid, d, (bool(corner_cutting), dead_corners, e if dead_corners != "none" else -1))
+    idx, length, expanded = _search(mask, steps, grid.width, s, e, weight, grid.cell_size)
     t2 = time.perf_counter()
     path = [grid.cell(i) for i in idx]
     stats = {"time_s": t2 - t0, "search_time_s": t2 - t1, "setup_time_s": t1 - t0, "expanded": int(expanded)}
