@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from helpers import grid_from
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from agv_aco import pheromone
@@ -40,7 +40,10 @@ def check_result(grid: GridMap, start, goal, r) -> None:
 @given(h=st.integers(3, 10), w=st.integers(3, 10), density=st.floats(0.0, 0.35), map_seed=st.integers(0, 10_000),
        seed=st.integers(0, 2**31), planner=st.sampled_from(PLANNERS))
 def test_paths_valid_and_never_shorter_than_astar(h, w, density, map_seed, seed, planner):
-    grid = random_map(h, w, density, seed=map_seed)
+    try:
+        grid = random_map(h, w, density, seed=map_seed, max_tries=50)
+    except ValueError:  # no connected map at this size and density
+        assume(False)
     start, goal = default_task(grid)
     r = plan(grid, start, goal, planner=planner, seed=seed, **FAST)
     if r.success:
