@@ -641,6 +641,11 @@ class AGVGridEnv(gym.Env):
         return self.world.pose
 
     @property
+    def collision_log(self) -> list[tuple[float, float, float]]:
+        """(time s, x, y) of the AGV's centre at the start of each collision this episode."""
+        return list(self.world.collision_log)
+
+    @property
     def trajectory(self) -> np.ndarray:
         """(T, 2) positions after reset and after each step of the episode so far."""
         return np.asarray(self._trace)

@@ -145,11 +145,14 @@ class World:
         self.contact_time = 0.0
         self._touching = 0
         self._resumed_contact = False  # restored from a pickle while touching: the next begin is not new
+        self.collision_log: list[tuple[float, float, float]] = []  # (time s, x, y) at the start of each collision
 
     # --- collision callbacks (bound methods, so the world pickles by rebuilding) ------------------
     def _on_begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         if self._touching == 0 and not self._resumed_contact:
             self.collisions += 1
+            p = self.body.position
+            self.collision_log.append((self.time, p.x, p.y))
         self._touching += 1
 
     def _on_separate(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
@@ -203,7 +206,7 @@ class World:
             "grid": self.grid, "spec": self.spec, "dt": self.dt, "iterations": self.iterations,
             "pose": (b.position.x, b.position.y, b.angle), "vel": (b.velocity.x, b.velocity.y, b.angular_velocity),
             "cmd": (self.v_cmd, self.w_cmd), "counters": (self.time, self.collisions, self.contact_time),
-            "touching": self._touching > 0,
+            "touching": self._touching > 0, "log": list(self.collision_log),
         }
 
     def __setstate__(self, state: dict) -> None:
@@ -215,3 +218,4 @@ class World:
         self.v_cmd, self.w_cmd = state["cmd"]
         self.time, self.collisions, self.contact_time = state["counters"]
         self._resumed_contact = state["touching"]
+        self.collision_log = list(state["log"])

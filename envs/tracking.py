@@ -24,6 +24,8 @@ Use it from observations (``tracker(obs)``, any obs mode) or from the env's full
     while not done:
         obs, reward, terminated, truncated, info = env.step(tracker(obs))
         done = terminated or truncated
+
+or, for one episode, ``info = drive(env, tracker, seed=0, options={"waypoints": path})``.
 """
 
 from __future__ import annotations
@@ -33,6 +35,19 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
+
+def drive(env: Any, tracker: PurePursuit | None = None, *, seed: int | None = None, options: dict | None = None,
+          from_state: bool = False) -> dict[str, Any]:
+    """Reset ``env`` (``seed``, ``options``) and drive one episode with ``tracker``; return the last step's info."""
+    tracker = tracker or PurePursuit.from_env(env)
+    obs, info = env.reset(seed=seed, options=options)
+    tracker.reset()
+    while True:
+        action = tracker.act_env(env) if from_state else tracker(obs)
+        obs, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            return info
 
 
 @dataclass

@@ -8,18 +8,12 @@ import pytest
 
 import envs  # noqa: F401  (registers the ids)
 from agv_aco import GridMap, default_map, default_task, plan
-from envs import AGVGridEnv
+from envs import AGVGridEnv, tracking
 from envs.tracking import PurePursuit
 
 
 def drive(env: gym.Env, tracker: PurePursuit, from_state: bool = False, **reset: object) -> dict:
-    obs, info = env.reset(**reset)
-    tracker.reset()
-    while True:
-        action = tracker.act_env(env) if from_state else tracker(obs)
-        obs, _, terminated, truncated, info = env.step(action)
-        if terminated or truncated:
-            return info
+    return tracking.drive(env, tracker, from_state=from_state, **reset)
 
 
 @pytest.mark.parametrize("from_state", [False, True])
@@ -110,3 +104,14 @@ def test_flat_observations_need_the_layout() -> None:
         PurePursuit()(obs)
     a = PurePursuit.from_env(env)(obs)
     assert a.shape == (2,) and a.dtype == np.float32 and np.all(np.abs(a) <= 1)
+
+
+def test_drive_helper_and_collision_log_on_a_corner_cutting_path() -> None:
+    g = default_map()
+    path = plan(g, *default_task(g), corner_cutting=True).path
+    env = gym.make("AGVGrid-v0", terminate_on_collision=True)
+    info = tracking.drive(env, seed=0, options={"waypoints": path})
+    log = env.unwrapped.collision_log
+    assert info["collisions"] == len(log) >= 1 and not info["is_success"]
+    t, x, y = log[0]
+    assert 0 < t <= info["time_s"] and g.is_free(g.cell_at(x, y))
