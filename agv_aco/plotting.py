@@ -108,3 +108,33 @@ def plot_path_panels(grid: GridMap, panels: Mapping[str, Sequence[Cell]], start:
         fig.savefig(out, dpi=120)
         plt.close(fig)
     return fig
+
+
+def plot_initial_pheromone(grid: GridMap, tau: np.ndarray, vertices: Sequence[Cell] = (), start: Cell | None = None,
+                           goal: Cell | None = None, title: str | None = None, out: str | os.PathLike | None = None):
+    """Heat map of each cell's largest outgoing initial pheromone (eq. 6) with the sub-optimal path's polyline."""
+    fig, ax = plt.subplots(figsize=(6.4, 5.6))
+    l = grid.cell_size
+    per_cell = np.where(grid.occupancy.ravel(), np.nan, np.max(tau, axis=1)).reshape(grid.shape)
+    im = ax.imshow(per_cell, cmap="viridis", origin="upper", interpolation="nearest",
+                   extent=(0, grid.width * l, 0, grid.height * l))
+    ax.imshow(np.where(grid.occupancy, 1.0, np.nan), cmap="Greys", vmin=0, vmax=1, origin="upper",
+              interpolation="nearest", extent=(0, grid.width * l, 0, grid.height * l))
+    if len(vertices):
+        xy = grid.centres(list(vertices))
+        ax.plot(xy[:, 0], xy[:, 1], "o-", color="tab:red", linewidth=2, markersize=4, label="sub-optimal path")
+    for cell, marker, colour in ((start, "o", "tab:green"), (goal, "*", "tab:red")):
+        if cell is not None:
+            x, y = grid.centre(cell)
+            ax.plot([x], [y], marker, color=colour, markersize=12)
+    fig.colorbar(im, ax=ax, label="initial pheromone (max over a cell's moves)")
+    ax.set_aspect("equal")
+    if title:
+        ax.set_title(title, fontsize=9)
+    if len(vertices):
+        ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    if out is not None:
+        fig.savefig(out, dpi=120)
+        plt.close(fig)
+    return fig

@@ -114,6 +114,16 @@ def run(args: argparse.Namespace) -> int:
                          optimum={f"A* ({bname} rules)": t2.astar["basic_rules"],
                                   f"A* ({iname} rules)": t2.astar["improved_rules"]},
                          out=out / "convergence.png")
+        from agv_aco.moves import move_matrix
+        from agv_aco.pheromone import initial_pheromone
+        from agv_aco.plotting import plot_initial_pheromone
+
+        d = move_matrix(grid, False, "fixpoint", grid.index(goal))
+        tau0, info = initial_pheromone(grid, d, start, goal, 20.0)
+        plot_initial_pheromone(grid, tau0, info["suboptimal_vertices"], start, goal,
+                               title=f"eq. 6 initial pheromone ({info['init_mode']}), sub-optimal "
+                                     f"path length {X._fmt(info['suboptimal_length'])}",
+                               out=out / "initial_pheromone.png")
     rows = X.ablation(grid, start, goal, args.seeds, args.ants, args.iterations, variants=X.BASELINES, progress=progress)
     variant_cols = ["variant", "length_mean", "length_std", "astar", "gap_pct", "optimal_runs", "turns_mean",
                     "iterations_to_stable_mean", "stuck_total_mean", "clearance_min_mean", "run_time_s_mean"]
