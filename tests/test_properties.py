@@ -42,7 +42,8 @@ def test_astar_equals_dijkstra_and_paths_obey_rules(task):
             assert math.isclose(a.length, d.length, abs_tol=1e-9)
             for r in (a, d):
                 assert is_valid_path(grid, r.path, start, goal, corner_cutting=cc)
-                assert math.isclose(r.length, sum(math.dist(p, q) for p, q in zip(r.path, r.path[1:])), abs_tol=1e-9)
+                steps = zip(r.path, r.path[1:], strict=False)
+                assert math.isclose(r.length, sum(math.dist(p, q) for p, q in steps), abs_tol=1e-9)
 
 
 @SETTINGS
