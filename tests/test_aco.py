@@ -38,14 +38,18 @@ def check_result(grid: GridMap, start, goal, r) -> None:
 
 @settings(deadline=None, max_examples=25)
 @given(h=st.integers(3, 10), w=st.integers(3, 10), density=st.floats(0.0, 0.35), map_seed=st.integers(0, 10_000),
-       seed=st.integers(0, 2**31), planner=st.sampled_from(PLANNERS))
-def test_paths_valid_and_never_shorter_than_astar(h, w, density, map_seed, seed, planner):
+       seed=st.integers(0, 2**31), planner=st.sampled_from(PLANNERS), backtrack=st.booleans(),
+       dead=st.sampled_from(["none", "single", "fixpoint"]))
+def test_paths_valid_and_never_shorter_than_astar(h, w, density, map_seed, seed, planner, backtrack, dead):
     try:
         grid = random_map(h, w, density, seed=map_seed, max_tries=50)
     except ValueError:  # no connected map at this size and density
         assume(False)
     start, goal = default_task(grid)
-    r = plan(grid, start, goal, planner=planner, seed=seed, **FAST)
+    rules = {} if planner == "aco-basic+grid" else {"dead_corners": dead}  # that variant fixes its rules
+    r = plan(grid, start, goal, planner=planner, seed=seed, backtrack=backtrack, **rules, **FAST)
+    if backtrack and r.reason is None:
+        assert r.success and r.stats["stuck_total"] == 0  # a backtracking ant only dies if the goal is unreachable
     if r.success:
         check_result(grid, start, goal, r)
     else:
@@ -201,6 +205,17 @@ def test_suboptimal_path_on_a_wall():
     assert np.all(tau[~np.isfinite(d)] == 0) and np.all(tau[np.isfinite(d)] > 0)
     # higher pheromone near the sub-optimal path than far from it
     assert tau[grid.index((1, 3)), 3] > tau[grid.index((6, 3)), 3]
+
+
+def test_line_cells():
+    assert pheromone.line_cells((0, 0), (0, 3)) == [(0, 0), (0, 1), (0, 2), (0, 3)]
+    assert pheromone.line_cells((0, 0), (2, 2)) == [(0, 0), (1, 1), (2, 2)]
+    cells = pheromone.line_cells((0, 0), (1, 4))
+    assert cells[0] == (0, 0) and cells[-1] == (1, 4) and len(cells) == 5
+    assert all(max(abs(a[0] - b[0]), abs(a[1] - b[1])) == 1 for a, b in zip(cells, cells[1:], strict=False))
+    assert pheromone.line_cells((2, 2), (2, 2)) == [(2, 2)]
+    grid = grid_from(["...", ".#.", "..."])
+    assert pheromone.line_is_clear(grid, (0, 0), (0, 2)) and not pheromone.line_is_clear(grid, (1, 0), (1, 2))
 
 
 def test_initial_pheromone_clear_line_and_fallback(monkeypatch):
