@@ -81,7 +81,8 @@ def test_reproduce_cli_end_to_end(tmp_path, capsys):
     assert rc == 0
     text = capsys.readouterr().out
     assert "path length" in text and "35.100" in text and "Ablation" in text
-    for name in ("table2.csv", "table2.json", "table2.md", "figure7_paths.png", "convergence.png", "initial_pheromone.png", "multimap.csv",
+    for name in ("table2.csv", "table2.json", "table2.md", "figure7_paths.png", "convergence.png", "initial_pheromone.png",
+                 "multimap.csv",
                  "multimap_summary.md", "multimap_ratios.md", "ablation.csv", "baselines.md", "summary.json"):
         assert (out / name).is_file(), name
     summary = json.loads((out / "summary.json").read_text())

@@ -23,6 +23,7 @@ from agv_aco.specs import parse_spec
 
 
 def add_parser(sub) -> None:
+    """Register the ``reproduce`` subcommand on an argparse subparsers object."""
     p = sub.add_parser(
         "reproduce", help="reproduce the paper's Table 2 (the main job)",
         description="Reproduce the paper's Table 2: basic vs improved ACO over SEEDS runs on one map (default: the "
@@ -75,6 +76,7 @@ def _save(rows: list[dict[str, Any]], out: Path, stem: str, md: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the protocol, print the tables and write tables and figures to ``args.out``; 0 on success."""
     t0 = time.perf_counter()
     if args.seeds < 1 or args.maps < 0:
         raise ValueError("--seeds must be >= 1 and --maps >= 0")
