@@ -210,7 +210,7 @@ ABLATION: dict[str, tuple[str, dict[str, Any]]] = {
     "all but dynamic alpha": ("aco-improved", {"dynamic_alpha": False}),
     "all but grid (corner cutting, no dead corners)": ("aco-improved", {"corner_cutting": True, "dead_corners": "none"}),
     "all but bounds": ("aco-improved", {"tau_min": None, "tau_max": None}),
-    "all, dead corners single (one layer)": ("aco-improved", {"dead_corners": "single"}),
+    "all, dead corners fixpoint (until no change)": ("aco-improved", {"dead_corners": "fixpoint"}),
     "all, forbidden grid without dead corners": ("aco-improved", {"dead_corners": "none"}),
 }
 

@@ -133,7 +133,7 @@ def test_history_shapes_and_stats():
     assert r.stats["time_to_stable_s"] <= r.stats["run_time_s"]
     assert r.stats["stuck_total"] == r.history["stuck"].sum()
     np.testing.assert_allclose(r.history["alpha"], alpha_schedule(12, 2.0))
-    assert r.stats["corner_cutting"] is False and r.stats["dead_corners"] == "fixpoint"
+    assert r.stats["corner_cutting"] is False and r.stats["dead_corners"] == "single"
     assert plan(grid, s, e, planner="aco-basic", seed=1, **FAST).stats["corner_cutting"] is True
 
 

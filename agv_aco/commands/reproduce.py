@@ -120,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
         from agv_aco.pheromone import initial_pheromone
         from agv_aco.plotting import plot_initial_pheromone
 
-        d = move_matrix(grid, False, "fixpoint", grid.index(goal))
+        d = move_matrix(grid, False, "single", grid.index(goal))
         tau0, info = initial_pheromone(grid, d, start, goal, 20.0)
         plot_initial_pheromone(grid, tau0, info["suboptimal_vertices"], start, goal,
                                title=f"eq. 6 initial pheromone ({info['init_mode']}), sub-optimal "

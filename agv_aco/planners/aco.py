@@ -8,7 +8,7 @@ differ in their defaults (registered as ``aco-basic`` and ``aco-improved``, see
    (falls back to the clear-line form when the procedure fails; ``stats["init_fallback"]``).
 2. ``heuristic="repaired"`` (or ``"literal"``): eq. 10 instead of eq. 2's 1/d_ij.
 3. ``dynamic_alpha=True``: eq. 12, alpha = NC_max / (NC_max - NC + 1) capped at ``alpha_max``.
-4. ``corner_cutting=False`` (the forbidden grid) and ``dead_corners="fixpoint"`` (direction labels).
+4. ``corner_cutting=False`` (the forbidden grid) and ``dead_corners="single"`` (direction labels, the paper's one extra layer).
 
 plus the MAX-MIN bounds ``tau_min``/``tau_max`` (None = unbounded). ``backtrack=True`` (not in the
 paper, off by default) lets a stuck ant step back instead of dying, for maze-like maps. The basic ACO cuts corners
@@ -220,7 +220,7 @@ def aco_improved(grid: GridMap, start: Cell, goal: Cell, *, seed: Any = None, an
                  tau_min: float | None = 5.0, tau_max: float | None = 30.0, heuristic: str = "repaired",
                  omega: float = 27.0, lam: float = 27.0, init_pheromone: bool = True, sigma: float = 20.0,
                  dynamic_alpha: bool = True, alpha_max: float = 2.0, corner_cutting: bool = False,
-                 dead_corners: str = "fixpoint", backtrack: bool = False) -> PlanResult:
+                 dead_corners: str = "single", backtrack: bool = False) -> PlanResult:
     """Improved ACO (Table 1 defaults): eq. 6 init, eq. 10 heuristic, eq. 12 alpha, forbidden grid + dead corners."""
     cfg = AcoConfig(ants, iterations, alpha, beta, rho, q, tau0, tau_min, tau_max, heuristic, omega, lam,
                     init_pheromone, sigma, dynamic_alpha, alpha_max, corner_cutting, dead_corners, backtrack)
@@ -233,6 +233,6 @@ ABLATION_VARIANTS: dict[str, dict[str, Any]] = {
     "aco-basic+heuristic": {"heuristic": "repaired"},
     "aco-basic+literal": {"heuristic": "literal"},
     "aco-basic+alpha": {"dynamic_alpha": True},
-    "aco-basic+grid": {"corner_cutting": False, "dead_corners": "fixpoint"},
+    "aco-basic+grid": {"corner_cutting": False, "dead_corners": "single"},
     "aco-basic+bounds": {"tau_min": 5.0, "tau_max": 30.0},
 }
