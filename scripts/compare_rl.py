@@ -1,0 +1,109 @@
+"""Compare trained PPO baselines with pure pursuit on planned paths, on held-out random maps; plot learning curves.
+
+    /work/venv/bin/python scripts/compare_rl.py                       # the default models in models/
+    /work/venv/bin/python scripts/compare_rl.py --maps 20 --models a.zip b.zip --out /tmp/cmp.csv
+
+Runs the evaluation sweep (:func:`envs.sweep.run_sweep`, the same rows as ``agv-aco evaluate``) over
+``--maps`` random ``--size`` maps of density ``--density`` with seeds from ``envs.rl.TEST_SEED_BASE``
+(never used in training or in the periodic evaluation), corner to corner, for the planners
+(``--planners``, driven by pure pursuit) and ``ppo:MODEL`` for every model. Writes the CSV of runs
+(``--out``; reruns resume), a Markdown summary beside it (``.md``) and the learning-curve figure
+(``--figure``) from the models' ``.csv`` logs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from envs.rl import TEST_SEED_BASE, config_path, log_path  # noqa: E402
+
+DEFAULT_MODELS = [ROOT / "models" / "ppo_waypoints_s0.zip", ROOT / "models" / "ppo_goal_s0.zip"]
+COLUMNS = [
+    ("planner", "planner"), ("runs", "runs"), ("success", "success"), ("collision_rate", "collision rate"),
+    ("collisions", "collisions / run"), ("time_to_goal_s", "time to goal s (ok)"),
+    ("min_clearance", "min clearance m"), ("mean_clearance", "mean clearance m"), ("stuck_rate", "stuck"),
+]
+
+
+def _float(v: str) -> float:
+    return float(v) if v not in ("", None) else float("nan")
+
+
+def plot_learning_curves(models: list[Path], out: Path) -> None:
+    """Training success rate, episode reward and held-out success rate against timesteps, one line per model."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    for m in models:
+        rows = list(csv.DictReader(log_path(m).open()))
+        meta = json.loads(config_path(m).read_text())
+        label = f"{meta['config']['obs']} ({meta['timesteps'] / 1e6:.2g}M steps, {meta['wall_s'] / 60:.1f} min)"
+        tr = [r for r in rows if r["success_rate"] != ""]
+        ev = [r for r in rows if r["eval_success_rate"] != ""]
+        t = [int(r["timesteps"]) for r in tr]
+        axes[0].plot(t, [100 * _float(r["success_rate"]) for r in tr], label=label)
+        axes[1].plot(t, [_float(r["ep_reward"]) for r in tr], label=label)
+        axes[2].plot([int(r["timesteps"]) for r in ev], [100 * _float(r["eval_success_rate"]) for r in ev], marker="o",
+                     ms=3, label=label)
+    axes[0].set_title("training episodes: success % (last 100)")
+    axes[1].set_title("training episodes: return (last 100)")
+    n_eval = json.loads(config_path(models[0]).read_text())["config"]["eval_episodes"]
+    axes[2].set_title(f"held-out 20x20 maps: success % ({n_eval} maps)")
+    for ax in axes:
+        ax.set_xlabel("timesteps")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylim(-3, 103)
+    axes[2].set_ylim(-3, 103)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Sweep, summarise, plot."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--models", nargs="+", type=Path, default=DEFAULT_MODELS)
+    p.add_argument("--planners", default="astar,aco-improved", help="comma-separated planner specs (pure pursuit)")
+    p.add_argument("--maps", type=int, default=100)
+    p.add_argument("--size", type=int, default=20)
+    p.add_argument("--density", type=float, default=0.2)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--out", type=Path, default=ROOT / "results" / "rl_comparison.csv")
+    p.add_argument("--figure", type=Path, default=ROOT / "docs" / "images" / "rl_learning_curves.png")
+    p.add_argument("--overwrite", action="store_true")
+    args = p.parse_args(argv)
+    from envs.sweep import generated_cases, run_sweep, summarize, summary_markdown
+
+    for m in args.models:
+        if not m.is_file():
+            raise SystemExit(f"compare_rl: no model {m}; train it with scripts/train_ppo.py")
+    plot_learning_curves(args.models, args.figure)
+    cases = generated_cases(args.maps, size=args.size, density=args.density, seed=TEST_SEED_BASE)
+    specs = [s for s in args.planners.split(",") if s] + [f"ppo:{m}" for m in args.models]
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    res = run_sweep(cases, specs, [0], args.out, workers=args.workers, overwrite=args.overwrite, progress=True,
+                    modules=["envs.rl"])
+    for e in res.errors:
+        print(e, file=sys.stderr)
+    table = summary_markdown(summarize(res.records, order=specs), COLUMNS)
+    args.out.with_suffix(".md").write_text(
+        f"{args.maps} held-out random {args.size}x{args.size} maps, density {args.density:g}, seeds "
+        f"{TEST_SEED_BASE}..{TEST_SEED_BASE + args.maps - 1}, corner to corner, sweep seed 0\n\n{table}\n")
+    print(table)
+    return 1 if res.errors else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,42 @@
+"""Train the default PPO baselines (both settings, or one) with `envs.rl.train`; print a summary per run.
+
+    /work/venv/bin/python scripts/train_ppo.py                      # both settings, defaults, into models/
+    /work/venv/bin/python scripts/train_ppo.py --obs goal --timesteps 200000 --seed 1 --out-dir /tmp/m
+
+Writes ``OUT_DIR/ppo_<obs>_s<seed>.zip`` with its ``.json`` (config, wall time, final evaluation) and
+``.csv`` (learning curve). Each setting is the same as ``agv-aco train --obs <obs> --seed S --out ...``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from envs.commands.train import DEFAULT_TIMESTEPS  # noqa: E402
+from envs.rl import OBS_SETTINGS, TrainConfig, train  # noqa: E402
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Train the requested settings one after the other."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--obs", choices=(*OBS_SETTINGS, "both"), default="both")
+    p.add_argument("--timesteps", type=int, default=DEFAULT_TIMESTEPS)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out-dir", type=Path, default=ROOT / "models")
+    args = p.parse_args(argv)
+    settings = OBS_SETTINGS if args.obs == "both" else (args.obs,)
+    for obs in settings:
+        out = args.out_dir / f"ppo_{obs}_s{args.seed}.zip"
+        result = train(TrainConfig(obs=obs, timesteps=args.timesteps, seed=args.seed), out)
+        print(json.dumps({"out": str(out), "obs": obs, "timesteps": result["timesteps"], "wall_s": result["wall_s"],
+                          "final_eval": result["final_eval"]}), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

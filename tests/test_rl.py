@@ -1,0 +1,202 @@
+"""PPO baselines (envs.rl): tiny trainings, save/load, evaluation through the rollout/sweep, the `train` CLI."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from envs.rl import (  # noqa: E402
+    LOG_COLUMNS,
+    TEST_SEED_BASE,
+    VAL_SEED_BASE,
+    RandomMaps,
+    TrainConfig,
+    build_model,
+    eval_maps,
+    evaluate_driver,
+    load_driver,
+    make_train_env,
+    summarise,
+    train,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def tiny(obs: str = "waypoints", **kw) -> TrainConfig:
+    """A config that trains in about a second."""
+    base = dict(obs=obs, timesteps=256, n_envs=2, n_steps=64, batch_size=64, n_epochs=1, map_sizes=(6, 8),
+                eval_freq=128, eval_episodes=1, eval_size=6, eval_time_limit=10.0, time_limit=10.0)
+    base.update(kw)
+    return TrainConfig(**base)
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory) -> dict[str, Path]:
+    """One tiny trained model per setting."""
+    d = tmp_path_factory.mktemp("ppo")
+    out = {}
+    for obs in ("waypoints", "goal"):
+        out[obs] = d / f"{obs}.zip"
+        train(tiny(obs), out[obs])
+    return out
+
+
+@pytest.mark.parametrize("obs", ["waypoints", "goal"])
+def test_train_writes_model_config_and_log(models, obs):
+    path = models[obs]
+    assert path.is_file()
+    meta = json.loads(path.with_suffix(".json").read_text())
+    assert meta["config"]["obs"] == obs and meta["timesteps"] >= 256 and meta["wall_s"] > 0
+    assert meta["torch_threads"] == 1
+    rows = list(csv.DictReader(path.with_suffix(".csv").open()))
+    assert rows and set(rows[0]) == set(LOG_COLUMNS)
+    assert [int(r["timesteps"]) for r in rows] == sorted(int(r["timesteps"]) for r in rows)
+    evals = [r for r in rows if r["eval_success_rate"] != ""]
+    assert evals and 0.0 <= float(evals[-1]["eval_success_rate"]) <= 1.0
+    assert meta["final_eval"]["timesteps"] == meta["timesteps"]
+
+
+@pytest.mark.parametrize("obs", ["waypoints", "goal"])
+def test_load_and_evaluate_on_held_out_maps(models, obs):
+    driver = load_driver(models[obs])
+    assert driver.needs_plan == (obs == "waypoints")
+    assert "planner" not in driver.env_kwargs and "time_limit" not in driver.env_kwargs
+    recs = evaluate_driver(driver, eval_maps(2, size=6, density=0.2), time_limit=5.0)
+    assert len(recs) == 2 and {r["map_seed"] for r in recs} == {TEST_SEED_BASE, TEST_SEED_BASE + 1}
+    s = summarise(recs)
+    assert s["episodes"] == 2 and 0.0 <= s["success_rate"] <= 1.0 and s["collisions"] >= 0
+    a = driver.act(np.zeros(driver.scale.shape, np.float32))
+    assert a.shape == (2,) and np.all(np.abs(a) <= 1.0)
+    with pytest.raises(ValueError, match="does not match"):
+        driver.act(np.zeros(3, np.float32))
+
+
+@pytest.mark.parametrize("obs", ["waypoints", "goal"])
+def test_evaluate_through_rollout_and_sweep(models, obs, tmp_path):
+    rollout = pytest.importorskip("envs.rollout")
+    sweep = pytest.importorskip("envs.sweep")
+    spec = f"ppo:{models[obs]}"
+    grid = eval_maps(1, size=6, density=0.2)[0][1]
+    rec = rollout.rollout(grid, (0, 0), (5, 5), spec, seed=0, env_kwargs={"time_limit": 5.0})
+    assert rec.driven and rec.planner == spec and rec.collisions >= 0 and math.isfinite(rec.min_clearance)
+    assert rec.plan_success
+    cases = sweep.generated_cases(2, size=6, density=0.2, seed=TEST_SEED_BASE)
+    res = sweep.run_sweep(cases, ["astar", spec], [0], tmp_path / "runs.csv", workers=1, progress=False,
+                          env_kwargs={"time_limit": 5.0})
+    assert not res.errors and res.new == 4
+    assert {r.planner for r in res.records} == {"astar", spec}
+    rows = {r["planner"]: r for r in sweep.summarize(res.records)}
+    assert rows[spec]["runs"] == 2 and rows[spec]["maps"] == 2
+
+
+def test_same_seed_same_model_other_seed_differs():
+    def params(seed: int) -> np.ndarray:
+        m = build_model(tiny(seed=seed))
+        m.learn(128)
+        out = np.concatenate([p.detach().numpy().ravel() for p in m.policy.parameters()])
+        m.get_env().close()
+        return out
+
+    a, b, c = params(3), params(3), params(4)
+    assert np.array_equal(a, b)
+    assert not np.array_equal(a, c)
+
+
+def test_seed_reaches_envs_and_maps():
+    m = build_model(tiny(seed=7))
+    venv = m.get_env()
+    assert venv._seeds == [7, 8] or getattr(venv, "_seeds", None) is None  # make_vec_env seeds env i with seed + i
+    venv.reset()
+    seeds = [venv.envs[i].get_wrapper_attr("map_seed") for i in range(2)]
+    assert all(0 <= s < VAL_SEED_BASE for s in seeds) and seeds[0] != seeds[1]
+    m2 = build_model(tiny(seed=7))
+    m2.get_env().reset()
+    assert [m2.get_env().envs[i].get_wrapper_attr("map_seed") for i in range(2)] == seeds
+    venv.close()
+    m2.get_env().close()
+
+
+def test_training_maps_come_from_the_training_seed_range():
+    env = make_train_env(tiny())
+    wrapper = env.env
+    assert isinstance(wrapper, RandomMaps)
+    drawn = set()
+    for s in range(5):
+        obs, _ = env.reset(seed=s)
+        assert np.all(np.abs(obs) <= 1.0 + 1e-6)  # scaled observations
+        drawn.add(wrapper.map_seed)
+        assert 6 <= env.unwrapped.grid.height <= 8
+    assert all(0 <= s < VAL_SEED_BASE for s in drawn)
+    assert {s for s, _ in eval_maps(3, 6)}.isdisjoint(drawn)
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"obs": "lidar"}, "obs must be one of"),
+    ({"timesteps": 0}, "timesteps must be"),
+    ({"seed": -1}, "seed must be"),
+    ({"batch_size": 100}, "batch_size .* must divide"),
+    ({"map_sizes": (9, 5)}, "map_sizes"),
+    ({"gamma": 1.5}, "gamma"),
+])
+def test_bad_config_is_a_clear_error(kw, match):
+    with pytest.raises(ValueError, match=match):
+        tiny(**kw).validate()
+
+
+def test_bad_paths(tmp_path, models):
+    with pytest.raises(ValueError, match=r"\.zip"):
+        train(tiny(), tmp_path / "model.pt")
+    with pytest.raises(FileNotFoundError, match="no PPO model"):
+        load_driver(tmp_path / "missing.zip")
+    lone = tmp_path / "lone.zip"
+    lone.write_bytes(models["goal"].read_bytes())
+    with pytest.raises(FileNotFoundError, match="no config"):
+        load_driver(lone)
+    with pytest.raises(ValueError, match="unknown"):
+        load_driver(models["goal"], {"temperature": 2})
+
+
+def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.run([sys.executable, "-m", "envs.cli", *args], cwd=cwd, env=env, capture_output=True, text=True,
+                          timeout=300)
+
+
+def test_cli_train_end_to_end(tmp_path):
+    r = _cli("train", "--timesteps", "2000", "--out", "tmp/model.zip", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout.strip().splitlines()[-1])
+    assert summary["timesteps"] >= 2000 and summary["obs"] == "waypoints"
+    for suffix in (".zip", ".json", ".csv"):
+        assert (tmp_path / "tmp" / f"model{suffix}").is_file()
+    assert load_driver(tmp_path / "tmp" / "model.zip").needs_plan
+
+
+@pytest.mark.parametrize("args, match", [
+    (["--timesteps", "0", "--out", "m.zip"], "positive integer"),
+    (["--timesteps", "abc", "--out", "m.zip"], "positive integer"),
+    (["--obs", "lidar", "--out", "m.zip"], "invalid choice"),
+    (["--seed", "-3", "--out", "m.zip"], "seed"),
+    (["--out", "m.txt", "--timesteps", "10"], r"\.zip"),
+    (["--timesteps", "10"], "--out"),
+])
+def test_cli_bad_args(tmp_path, args, match, capsys):
+    from envs.cli import main
+
+    try:
+        code = main(["train", *args])
+    except SystemExit as exc:
+        code = exc.code
+    assert code == 2
+    assert __import__("re").search(match, capsys.readouterr().err)
