@@ -7,7 +7,7 @@ import sys
 from agv_aco.cli import build_parser, run
 
 #: subcommands that live in ``envs.commands.<name>`` (they need the simulator)
-SIM_COMMANDS: list[str] = ["evaluate"]
+SIM_COMMANDS: list[str] = ["train", "evaluate"]
 
 
 def main(argv: list[str] | None = None) -> int:
