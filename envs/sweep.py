@@ -209,7 +209,22 @@ _CASES: dict[str, MapCase] = {}
 _OPTS: dict[str, Any] = {}
 
 
-def _init_worker(cases: list[MapCase], opts: dict[str, Any], kinds: dict, modules: list[str]) -> None:
+def _warm_up(specs: Sequence[str]) -> None:
+    """Load every planner's numba kernels (and the env's) on a 4x4 map, so no run's plan time includes compiling."""
+    from envs.rollout import rollout
+
+    g = GridMap(np.zeros((4, 4), dtype=bool))
+    for spec in specs:
+        es = parse_eval_spec(spec)
+        if es.kind == "planner":
+            try:
+                rollout(g, (0, 0), (3, 3), es, 0, stuck_time_s=1.0, env_kwargs={"time_limit": 2.0})
+            except Exception:  # the real run reports it
+                pass
+
+
+def _init_worker(cases: list[MapCase], opts: dict[str, Any], kinds: dict, modules: list[str],
+                 warm: Sequence[str] = ()) -> None:
     import importlib
 
     for m in modules:
@@ -220,6 +235,7 @@ def _init_worker(cases: list[MapCase], opts: dict[str, Any], kinds: dict, module
     _CASES.update({c.map_id: c for c in cases})
     _OPTS.clear()
     _OPTS.update(opts)
+    _warm_up(warm)
 
 
 def _run_one(map_id: str, spec: str, seed: int) -> tuple[bool, Any]:
@@ -299,14 +315,15 @@ def run_sweep(cases: Sequence[MapCase], specs: Sequence[str], seeds: Sequence[in
 
     try:
         if workers <= 1 or len(todo) <= 1:
-            _init_worker(list(cases), opts, kinds, list(modules))
+            _init_worker(list(cases), opts, kinds, list(modules), sorted({k[1] for k in todo}))
             for key in todo:
                 take(*_run_one(*key))
         else:
             method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
             used = {k[0] for k in todo}
             with ProcessPoolExecutor(max_workers=int(workers), mp_context=mp.get_context(method), initializer=_init_worker,
-                                     initargs=([c for c in cases if c.map_id in used], opts, kinds, list(modules))) as ex:
+                                     initargs=([c for c in cases if c.map_id in used], opts, kinds, list(modules),
+                                               sorted({k[1] for k in todo}))) as ex:
                 pending = set()
                 it = iter(todo)
                 try:
