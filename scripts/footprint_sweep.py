@@ -1,0 +1,105 @@
+"""Footprint sweep: the same planners' paths driven with AGVs from small to near one cell wide.
+
+    /work/venv/bin/python scripts/footprint_sweep.py [--maps 100] [--widths 0.3,0.4,...] [--aspect 1.5] \
+        [--workers 2] [--out results/evaluate/footprint] [--figure docs/images/eval_footprint.png]
+
+For each width W the footprint is ``aspect * W`` long by ``W`` wide (the default 0.6 x 0.4 m AGV has
+aspect 1.5) and the sweep of ``agv-aco evaluate`` runs on the paper's random 20x20 maps (density
+0.3, seeds 0..N-1, corner to corner), one resumable CSV per width. The plans do not depend on the
+footprint (same seeds), so the curves show where each planner's paths stop being drivable. Prints
+and writes a Markdown table (success and collision rate per planner and width, 95% Wilson CIs)
+and a figure. The dotted line marks the width at which the footprint's half diagonal reaches half
+a cell, ``W = 1 / sqrt(1 + aspect^2)`` (in cell units): beyond it, turning in place in a cell next
+to an obstacle sweeps the corners of the footprint into the obstacle.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from agv_aco.specs import split_specs  # noqa: E402
+from envs.sweep import DEFAULT_PLANNERS, generated_cases, run_sweep, summarize  # noqa: E402
+
+DEFAULT_WIDTHS = "0.3,0.4,0.5,0.55,0.6,0.7,0.8,0.9,0.95"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--maps", type=int, default=100)
+    ap.add_argument("--size", type=int, default=20)
+    ap.add_argument("--density", type=float, default=0.3)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--widths", default=DEFAULT_WIDTHS, help=f"footprint widths in m (default {DEFAULT_WIDTHS})")
+    ap.add_argument("--aspect", type=float, default=1.5, help="length / width (default 1.5, the default AGV's)")
+    ap.add_argument("--planners", default=DEFAULT_PLANNERS)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", default="results/evaluate/footprint", help="folder of the per-width CSVs and the table")
+    ap.add_argument("--figure", default="docs/images/eval_footprint.png")
+    ap.add_argument("--quiet", action="store_true")
+    args = ap.parse_args(argv)
+    widths = [float(w) for w in args.widths.split(",")]
+    specs = split_specs(args.planners)
+    cases = generated_cases(args.maps, args.size, args.density, args.seed)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    table: dict[float, list[dict]] = {}
+    t0 = time.perf_counter()
+    for w in widths:
+        fp = (round(args.aspect * w, 4), w)
+        res = run_sweep(cases, specs, [args.seed], out / f"w{w:g}-a{args.aspect:g}.csv", workers=args.workers,
+                        env_kwargs={"footprint": fp}, progress=not args.quiet)
+        table[w] = summarize(res.records, specs)
+        print(f"width {w:g} m (footprint {fp[0]:g} x {fp[1]:g}): {res.new} new runs, {time.perf_counter() - t0:.0f} s so far")
+    wall = time.perf_counter() - t0
+
+    head = "| width m | length m | " + " | ".join(f"`{s}` success / collision rate" for s in specs) + " |"
+    lines = [head, "|" + "---:|" * (2 + len(specs))]
+    for w in widths:
+        by = {r["planner"]: r for r in table[w]}
+        cells = []
+        for s in specs:
+            r = by[s]
+            cells.append(f"{100 * r['success'].value:.0f}% / {100 * r['collision_rate'].value:.0f}%")
+        lines.append(f"| {w:g} | {args.aspect * w:.3g} | " + " | ".join(cells) + " |")
+    md = "\n".join(lines)
+    w_turn = 1.0 / math.sqrt(1.0 + args.aspect ** 2)
+    note = (f"{args.maps} random {args.size}x{args.size} maps (density {args.density:g}), aspect {args.aspect:g}, "
+            f"{wall:.0f} s wall with {args.workers} workers; half diagonal = half a cell at W = {w_turn:.3f} m.")
+    print(note)
+    print(md)
+    (out / f"table-a{args.aspect:g}.md").write_text(note + "\n\n" + md + "\n", encoding="utf-8")
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharex=True)
+    for s in specs:
+        for ax, key in ((axes[0], "success"), (axes[1], "collision_rate")):
+            e = [next(r for r in table[w] if r["planner"] == s)[key] for w in widths]
+            v = np.array([x.value for x in e]) * 100
+            lo = np.array([x.low for x in e]) * 100
+            hi = np.array([x.high for x in e]) * 100
+            (line,) = ax.plot(widths, v, "o-", label=s, markersize=4)
+            ax.fill_between(widths, lo, hi, color=line.get_color(), alpha=0.15)
+    for ax, title in ((axes[0], "reached the goal (%)"), (axes[1], "runs with >= 1 collision (%)")):
+        ax.axvline(w_turn, color="0.4", linestyle=":", linewidth=1)
+        ax.set_xlabel(f"footprint width (m; length = {args.aspect:g} x width; cell = 1 m)")
+        ax.set_title(title, fontsize=10)
+        ax.set_ylim(-3, 103)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    Path(args.figure).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.figure, dpi=120)
+    plt.close(fig)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
