@@ -152,7 +152,9 @@ class RolloutRecord:
     turns: float = math.nan  # planned turning times
     plan_valid: bool = False  # the path obeys the move rules its planner claims
     corner_cuts: float = math.nan  # diagonal steps that cut an obstacle corner (forbidden-grid violations)
-    dead_corner_steps: float = math.nan  # steps the dead-corner rule removes (fixpoint, on the path's own rules)
+    rules: str = ""  # the move rules the planner claims: "forbidden-grid" or "corner-cutting", "+dead-corners=MODE"
+    dead_corner_steps: float = math.nan  # steps into a dead corner: the paper's one-layer rule ("single") removes them
+    dead_end_steps: float = math.nan  # steps the repeated rule ("fixpoint": dead-end corridors too) removes
     path_clearance: float = math.nan  # min distance of the path's centre line to an obstacle square or wall
     driven: bool = False
     success: bool = False
@@ -194,21 +196,23 @@ def _claimed_rules(spec: EvalSpec, stats: dict[str, Any]) -> tuple[bool, str]:
     return bool(cc), str(dc)
 
 
-def _path_checks(grid: GridMap, path: list[Cell], goal: Cell, cc: bool, dc: str) -> tuple[bool, int, int]:
-    """(valid under the claimed rules, corner-cutting steps, dead-corner steps)."""
+def _path_checks(grid: GridMap, path: list[Cell], goal: Cell, cc: bool, dc: str) -> tuple[bool, int, int, int]:
+    """(valid under the claimed rules, corner-cutting steps, dead-corner steps, dead-end steps)."""
     e = grid.index(goal)
     claimed = move_matrix(grid, cc, dc, e)
     valid = not path_problems(grid, path, cc, moves=claimed)
     safe = step_matrix(grid, False)
     own = step_matrix(grid, cc)
-    pruned = move_matrix(grid, cc, "fixpoint", e)
-    cuts = dead = 0
+    single = move_matrix(grid, cc, "single", e)
+    fixpoint = move_matrix(grid, cc, "fixpoint", e)
+    cuts = dead = dead_end = 0
     for (r0, c0), (r1, c1) in zip(path[:-1], path[1:], strict=False):
         i = grid.index((r0, c0))
         k = direction_label(r1 - r0, c1 - c0) - 1
         cuts += int(not np.isfinite(safe[i, k]))
-        dead += int(np.isfinite(own[i, k]) and not np.isfinite(pruned[i, k]))
-    return valid, cuts, dead
+        dead += int(np.isfinite(own[i, k]) and not np.isfinite(single[i, k]))
+        dead_end += int(np.isfinite(own[i, k]) and not np.isfinite(fixpoint[i, k]))
+    return valid, cuts, dead, dead_end
 
 
 def _fmt_cell(c: Cell) -> str:
@@ -263,7 +267,8 @@ def rollout(grid: GridMap, start: Cell, goal: Cell, spec: str | EvalSpec, seed: 
         path = list(res.path)
         rec.planned_length, rec.turns = float(res.length), int(res.turns)
         cc, dc = _claimed_rules(plan_spec, res.stats)
-        rec.plan_valid, rec.corner_cuts, rec.dead_corner_steps = _path_checks(grid, path, goal, cc, dc)
+        rec.rules = ("corner-cutting" if cc else "forbidden-grid") + ("" if dc == "none" else f"+dead-corners={dc}")
+        rec.plan_valid, rec.corner_cuts, rec.dead_corner_steps, rec.dead_end_steps = _path_checks(grid, path, goal, cc, dc)
         rec.path_clearance = path_clearance(grid, path).minimum
         if keep_trajectory:
             rec.path = path

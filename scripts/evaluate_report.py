@@ -189,8 +189,9 @@ def claims(recs: Sequence[RolloutRecord]) -> list[str]:
         rs = [r for r in recs if r.planner == n and r.plan_success]
         if rs:
             valid, failed = sum(r.plan_valid for r in rs), sum(not r.plan_success for r in recs if r.planner == n)
-            out.append(f"- `{n}`: dead-corner steps per path {mean_ci([r.dead_corner_steps for r in rs])}, "
-                       f"paths with one {sum(r.dead_corner_steps > 0 for r in rs)}/{len(rs)}; cut corners per path "
+            out.append(f"- `{n}` ({rs[0].rules}): dead-corner steps per path {mean_ci([r.dead_corner_steps for r in rs])}, "
+                       f"paths with one {sum(r.dead_corner_steps > 0 for r in rs)}/{len(rs)}; dead-end steps (fixpoint) "
+                       f"{mean_ci([r.dead_end_steps for r in rs])}; cut corners per path "
                        f"{mean_ci([r.corner_cuts for r in rs])}; plans valid under their own rules {valid}/{len(rs)}; "
                        f"plan failures {failed}.")
     if BASIC in names and IMPROVED in names:
