@@ -1,8 +1,10 @@
 """Sweep the evaporation rate rho (missing from the paper's Table 1) over 0.1..0.5 for basic and improved ACO.
 
-Usage: python scripts/sweep_rho.py [--seeds 30] [--maps 20] [--out results/sweep_rho]
+Usage: python scripts/sweep_rho.py [--seeds 30] [--maps 20] [--no-wide] [--out results/sweep_rho]
 Prints a Markdown table of mean best length, gap to A*, stable iteration per rho on the default map
-and the mean gap over random 20x20 maps; the chosen default is in agv_aco.planners.aco.DEFAULT_RHO.
+and the mean gap over random 20x20 maps; then (unless --no-wide) improved ACO's mean gap per rho on the
+classic MATLAB ACO map (30 seeds) and on the 10 longest scenarios of the MovingAI random-32-32-20,
+room-32-32-4 and arena maps (5 seeds each). The chosen default is agv_aco.planners.aco.DEFAULT_RHO.
 """
 
 from __future__ import annotations
@@ -11,8 +13,38 @@ import argparse
 import json
 from pathlib import Path
 
+import numpy as np
+
 from agv_aco import experiments as X
-from agv_aco.maps import default_map, default_task
+from agv_aco.maps import default_map, default_task, load_map, read_scenarios
+from agv_aco.planners import plan
+
+BENCH = Path(__file__).resolve().parents[1].parent / "shared" / "benchmarks"
+WIDE_SCEN = ["random-32-32-20-random-1.scen", "room-32-32-4-random-1.scen", "arena.map.scen"]
+
+
+def wide(rhos: list[float], seeds: int) -> list[dict]:
+    """Improved ACO's mean gap (%) per rho on the classic ACO map and on MovingAI maps (if present)."""
+    from agv_aco.benchmark import map_for
+
+    rows = []
+    classic = BENCH / "classic-aco-20x20.map"
+    if classic.is_file():
+        g = load_map(classic)
+        s, e = default_task(g)
+        opt = plan(g, s, e).length
+        rows.append({"map": "classic-aco-20x20", **{f"rho {r}": 100 * (np.mean(
+            [plan(g, s, e, planner="aco-improved", seed=k, rho=r).length for k in range(seeds)]) / opt - 1) for r in rhos}})
+    for name in WIDE_SCEN:
+        scen = BENCH / "movingai" / "scen" / name
+        if not scen.is_file():
+            continue
+        g = load_map(map_for(scen))
+        chosen = sorted(read_scenarios(scen), key=lambda r: -r.optimal_length)[:10]
+        rows.append({"map": g.name, **{f"rho {r}": float(np.mean(
+            [100 * (plan(g, c.start, c.goal, planner="aco-improved", seed=k, rho=r).length / c.optimal_length - 1)
+             for c in chosen for k in range(5)])) for r in rhos}})
+    return rows
 
 
 def main() -> None:
@@ -20,6 +52,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=30)
     ap.add_argument("--maps", type=int, default=20)
     ap.add_argument("--rhos", default="0.1,0.2,0.3,0.4,0.5")
+    ap.add_argument("--no-wide", action="store_true", help="skip the classic and MovingAI maps")
     ap.add_argument("--out", default="results/sweep_rho")
     args = ap.parse_args()
     grid = default_map()
@@ -33,7 +66,13 @@ def main() -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     X.write_csv(rows, out / "sweep_rho.csv")
-    (out / "sweep_rho.json").write_text(json.dumps(rows, indent=1, default=str))
+    (out / "sweep_rho.json").write_text(json.dumps(X.jsonable(rows), indent=1))
+    if not args.no_wide:
+        rhos = [float(r) for r in args.rhos.split(",")]
+        wrows = wide(rhos, args.seeds)
+        print("\nimproved ACO, mean gap to the optimum (%) per rho on other maps")
+        print(X.to_markdown(wrows))
+        X.write_csv(wrows, out / "sweep_rho_wide.csv")
 
 
 if __name__ == "__main__":

@@ -33,7 +33,7 @@ from agv_aco.planners import aco_kernels as K
 from agv_aco.result import PlanResult
 
 #: The evaporation rate chosen by ``scripts/sweep_rho.py`` (docs/algorithm.md).
-DEFAULT_RHO = 0.1
+DEFAULT_RHO = 0.2
 
 
 @dataclass(frozen=True)
