@@ -355,7 +355,10 @@ def _est(e: Estimate, digits: int = 3, pct: bool = False) -> str:
 
 
 def summarize(records: Sequence[RolloutRecord], order: Sequence[str] | None = None) -> list[dict[str, Any]]:
-    """Per planner: rates (Wilson CIs) and means (t CIs); collision and clearance figures over driven runs."""
+    """Per planner: rates (Wilson CIs) and means (t CIs); collision and clearance figures over driven runs.
+
+    ``success``: reached the goal; ``clean``: reached it without a single collision (both over all runs).
+    """
     by: dict[str, list[RolloutRecord]] = {}
     for r in records:
         by.setdefault(r.planner, []).append(r)
@@ -370,6 +373,7 @@ def summarize(records: Sequence[RolloutRecord], order: Sequence[str] | None = No
             "planner": name, "runs": len(rs), "maps": len({r.map_id for r in rs}),
             "plan_success": proportion_ci(sum(r.plan_success for r in rs), len(rs)),
             "success": proportion_ci(len(ok), len(rs)),
+            "clean": proportion_ci(sum(r.collisions == 0 for r in ok), len(rs)),
             "collision_rate": proportion_ci(sum(r.collisions >= 1 for r in driven), len(driven)),
             "collisions": mean_ci([r.collisions for r in driven]),
             "contact_time_s": mean_ci([r.contact_time_s for r in driven]),
@@ -390,7 +394,8 @@ def summarize(records: Sequence[RolloutRecord], order: Sequence[str] | None = No
 
 
 SUMMARY_COLUMNS = [
-    ("planner", "planner"), ("runs", "runs"), ("success", "success"), ("collision_rate", "collision rate"),
+    ("planner", "planner"), ("runs", "runs"), ("success", "success"), ("clean", "clean success"),
+    ("collision_rate", "collision rate"),
     ("collisions", "collisions / run"), ("min_clearance", "min clearance m"), ("worst_clearance", "worst m"),
     ("planned_length", "planned length"), ("driven_length", "driven length (ok)"), ("turns", "planned turns"),
     ("time_to_goal_s", "time to goal s (ok)"), ("plan_time_ms", "plan time ms"), ("stuck_rate", "stuck"),
@@ -407,7 +412,7 @@ def summary_markdown(rows: Sequence[dict[str, Any]], columns: Sequence[tuple[str
         for k, _ in columns:
             v = r[k]
             if isinstance(v, Estimate):
-                pct = k.endswith("rate") or k in ("success", "plan_success")
+                pct = k.endswith("rate") or k in ("success", "clean", "plan_success")
                 cells.append(_est(v, 3, pct))
             elif isinstance(v, float):
                 cells.append("n/a" if math.isnan(v) else f"{v:.3g}")

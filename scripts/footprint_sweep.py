@@ -7,10 +7,11 @@ For each width W the footprint is ``aspect * W`` long by ``W`` wide (the default
 aspect 1.5) and the sweep of ``agv-aco evaluate`` runs on the paper's random 20x20 maps (density
 0.3, seeds 0..N-1, corner to corner), one resumable CSV per width. The plans do not depend on the
 footprint (same seeds), so the curves show where each planner's paths stop being drivable. Prints
-and writes a Markdown table (success and collision rate per planner and width, 95% Wilson CIs)
-and a figure. The dotted line marks the width at which the footprint's half diagonal reaches half
-a cell, ``W = 1 / sqrt(1 + aspect^2)`` (in cell units): beyond it, turning in place in a cell next
-to an obstacle sweeps the corners of the footprint into the obstacle.
+and writes a Markdown table (success, clean success = goal without a collision, and collision
+rate per planner and width) and a figure (the same with 95% Wilson CIs). The dotted line marks
+the width at which the footprint's half diagonal reaches half a cell, ``W = 1 / sqrt(1 + aspect^2)``
+(in cell units): beyond it, turning in place in a cell next to an obstacle sweeps the corners of
+the footprint into the obstacle.
 """
 
 from __future__ import annotations
@@ -61,14 +62,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"width {w:g} m (footprint {fp[0]:g} x {fp[1]:g}): {res.new} new runs, {time.perf_counter() - t0:.0f} s so far")
     wall = time.perf_counter() - t0
 
-    head = "| width m | length m | " + " | ".join(f"`{s}` success / collision rate" for s in specs) + " |"
+    head = "| width m | length m | " + " | ".join(f"`{s}` success / clean / collision rate" for s in specs) + " |"
     lines = [head, "|" + "---:|" * (2 + len(specs))]
     for w in widths:
         by = {r["planner"]: r for r in table[w]}
         cells = []
         for s in specs:
             r = by[s]
-            cells.append(f"{100 * r['success'].value:.0f}% / {100 * r['collision_rate'].value:.0f}%")
+            cells.append(f"{100 * r['success'].value:.0f}% / {100 * r['clean'].value:.0f}% / "
+                         f"{100 * r['collision_rate'].value:.0f}%")
         lines.append(f"| {w:g} | {args.aspect * w:.3g} | " + " | ".join(cells) + " |")
     md = "\n".join(lines)
     w_turn = 1.0 / math.sqrt(1.0 + args.aspect ** 2)
@@ -78,16 +80,17 @@ def main(argv: list[str] | None = None) -> int:
     print(md)
     (out / f"table-a{args.aspect:g}.md").write_text(note + "\n\n" + md + "\n", encoding="utf-8")
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharex=True)
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), sharex=True)
     for s in specs:
-        for ax, key in ((axes[0], "success"), (axes[1], "collision_rate")):
+        for ax, key in ((axes[0], "success"), (axes[1], "clean"), (axes[2], "collision_rate")):
             e = [next(r for r in table[w] if r["planner"] == s)[key] for w in widths]
             v = np.array([x.value for x in e]) * 100
             lo = np.array([x.low for x in e]) * 100
             hi = np.array([x.high for x in e]) * 100
             (line,) = ax.plot(widths, v, "o-", label=s, markersize=4)
             ax.fill_between(widths, lo, hi, color=line.get_color(), alpha=0.15)
-    for ax, title in ((axes[0], "reached the goal (%)"), (axes[1], "runs with >= 1 collision (%)")):
+    for ax, title in ((axes[0], "reached the goal (%)"), (axes[1], "reached the goal without a collision (%)"),
+                      (axes[2], "runs with >= 1 collision (%)")):
         ax.axvline(w_turn, color="0.4", linestyle=":", linewidth=1)
         ax.set_xlabel(f"footprint width (m; length = {args.aspect:g} x width; cell = 1 m)")
         ax.set_title(title, fontsize=10)
