@@ -54,16 +54,17 @@ class TrainConfig:
     """Everything that defines one PPO training run (saved beside the model as JSON)."""
 
     obs: str = "waypoints"  # "waypoints" (sees the A* waypoints) or "goal" (goal + rays only)
-    timesteps: int = 300_000
+    timesteps: int = 1_000_000
     seed: int = 0
     n_envs: int = 8
-    map_sizes: tuple[int, int] = (10, 20)  # training map side drawn uniformly from this range (inclusive)
+    map_sizes: tuple[int, int] = (8, 16)  # training map side drawn uniformly from this range (inclusive)
     density: float = 0.2  # obstacle density of the training and evaluation maps
+    random_tasks: float = 0.0  # share of training episodes with a random start/goal pair (else corner to corner)
     time_limit: float = 60.0  # s per training episode
     terminate_on_collision: bool = True  # training episodes end at the first collision
     n_steps: int = 256  # rollout steps per env (a rollout is n_steps * n_envs transitions)
-    batch_size: int = 256
-    n_epochs: int = 5
+    batch_size: int = 128
+    n_epochs: int = 10
     learning_rate: float = 3e-4
     gamma: float = 0.99
     gae_lambda: float = 0.95
@@ -71,8 +72,9 @@ class TrainConfig:
     ent_coef: float = 0.0
     net_arch: tuple[int, ...] = (64, 64)
     log_std_init: float = 0.0  # initial log std of the Gaussian policy
-    reward_weights: dict[str, float] = field(default_factory=dict)  # training-only overrides of the env's reward
-    eval_freq: int = 25_000  # timesteps between evaluations on held-out maps (0: none)
+    # training-only overrides of the env's reward: a collision costs -2 (not -10) so the agent does not learn to stand still
+    reward_weights: dict[str, float] = field(default_factory=lambda: {"collision": -2.0})
+    eval_freq: int = 50_000  # timesteps between evaluations on held-out maps (0: none)
     eval_episodes: int = 10
     eval_size: int = 20  # side of the held-out evaluation maps
     eval_time_limit: float = 100.0  # s, the env's default: the same episodes the planners get
@@ -95,6 +97,8 @@ class TrainConfig:
         lo, hi = self.map_sizes
         if not (isinstance(lo, (int, np.integer)) and isinstance(hi, (int, np.integer)) and 2 <= lo <= hi):
             raise ValueError(f"map_sizes must be (low, high) integers with 2 <= low <= high, got {self.map_sizes!r}")
+        if not 0.0 <= self.random_tasks <= 1.0:
+            raise ValueError(f"random_tasks must be in [0, 1], got {self.random_tasks!r}")
         if not 0.0 <= self.density < 0.9:
             raise ValueError(f"density must be in [0, 0.9), got {self.density!r}")
         for name in ("time_limit", "eval_time_limit", "learning_rate", "clip_range"):
@@ -146,25 +150,58 @@ class TrainConfig:
 
 # --- env wrappers ----------------------------------------------------------------------------------
 class RandomMaps(gym.Wrapper):
-    """A new seeded random map at every reset, its seed drawn from ``[seed_low, seed_high)`` by the wrapper's rng."""
+    """A new seeded random map at every reset (seed drawn from ``[seed_low, seed_high)`` by the wrapper's rng).
+
+    The task is corner to corner, or, with probability ``random_tasks``, a random start/goal pair at
+    least ``min_task_cells`` apart in the start corner's connected region (shorter tasks: more
+    successes early in training).
+    """
 
     def __init__(self, env: gym.Env, sizes: tuple[int, int], density: float, seed_low: int = TRAIN_SEED_BASE,
-                 seed_high: int = VAL_SEED_BASE):
+                 seed_high: int = VAL_SEED_BASE, random_tasks: float = 0.0, min_task_cells: float = 3.0):
         super().__init__(env)
         self.sizes, self.density = (int(sizes[0]), int(sizes[1])), float(density)
         self.seed_low, self.seed_high = int(seed_low), int(seed_high)
+        self.random_tasks, self.min_task_cells = float(random_tasks), float(min_task_cells)
         self._rng = np.random.default_rng()
         self.map_seed: int | None = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[Any, dict]:
-        """Draw the next map (reseeding the map stream when ``seed`` is given) and reset the env on it."""
+        """Draw the next map and task (reseeding the stream when ``seed`` is given) and reset the env on it."""
         if seed is not None:
             self._rng = np.random.default_rng([int(seed), 0x5EED])
         size = int(self._rng.integers(self.sizes[0], self.sizes[1] + 1))
         self.map_seed = int(self._rng.integers(self.seed_low, self.seed_high))
         grid = random_map(size, size, self.density, seed=self.map_seed)
-        opts = {"map": grid, **(options or {})}
+        opts: dict[str, Any] = {"map": grid}
+        if self.random_tasks > 0 and self._rng.random() < self.random_tasks:
+            opts["start"], opts["goal"] = self._task(grid)
+        opts.update(options or {})
         return self.env.reset(seed=seed, options=opts)
+
+    def _task(self, grid: GridMap) -> tuple[tuple[int, int], tuple[int, int]]:
+        cells = np.argwhere(connected_region(grid, (0, 0)))
+        for _ in range(100):
+            a, b = self._rng.integers(len(cells), size=2)
+            if math.dist(cells[a], cells[b]) >= self.min_task_cells:
+                break
+        return (int(cells[a][0]), int(cells[a][1])), (int(cells[b][0]), int(cells[b][1]))
+
+
+def connected_region(grid: GridMap, cell: tuple[int, int]) -> np.ndarray:
+    """Boolean mask of the free cells 4-connected to ``cell`` (= connected under the no-corner-cutting rule)."""
+    free = ~grid.occupancy
+    h, w = free.shape
+    seen = np.zeros((h, w), bool)
+    seen[cell] = True
+    stack = [cell]
+    while stack:
+        r, c = stack.pop()
+        for rr, cc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+            if 0 <= rr < h and 0 <= cc < w and free[rr, cc] and not seen[rr, cc]:
+                seen[rr, cc] = True
+                stack.append((rr, cc))
+    return seen
 
 
 class ScaleObs(gym.ObservationWrapper):
@@ -193,7 +230,7 @@ def obs_scale(env: gym.Env) -> np.ndarray:
 def make_train_env(cfg: TrainConfig) -> gym.Env:
     """One training env: AGVGridEnv on random training maps, observations scaled."""
     env = AGVGridEnv(**cfg.env_kwargs(training=True))
-    return ScaleObs(RandomMaps(env, cfg.map_sizes, cfg.density))
+    return ScaleObs(RandomMaps(env, cfg.map_sizes, cfg.density, random_tasks=cfg.random_tasks))
 
 
 def eval_maps(n: int, size: int = 20, density: float = 0.2, seed_base: int = TEST_SEED_BASE) -> list[tuple[int, GridMap]]:
@@ -468,16 +505,16 @@ def train(cfg: TrainConfig, out: str | Path, verbose: int = 0) -> dict[str, Any]
         return PPODriver(m, cfg, scale)
 
     cb = _callback(cfg, log_path(out), driver_of)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     model.learn(total_timesteps=cfg.timesteps, callback=cb, progress_bar=False)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     model.save(str(out))
     import stable_baselines3
     import torch
 
     result = {
         "version": CONFIG_VERSION, "config": cfg.to_dict(), "timesteps": int(model.num_timesteps),
-        "wall_s": round(wall, 2), "eval_wall_s": round(cb.eval_wall, 2), "episodes": cb.episodes,
+        "wall_s": round(wall, 2), "cpu_s": round(cpu, 2), "eval_wall_s": round(cb.eval_wall, 2), "episodes": cb.episodes,
         "final_eval": cb.last_eval, "stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__,
         "torch_threads": torch.get_num_threads(), "model": out.name, "log": log_path(out).name,
     }

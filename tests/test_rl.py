@@ -58,7 +58,7 @@ def test_train_writes_model_config_and_log(models, obs):
     assert path.is_file()
     meta = json.loads(path.with_suffix(".json").read_text())
     assert meta["config"]["obs"] == obs and meta["timesteps"] >= 256 and meta["wall_s"] > 0
-    assert meta["torch_threads"] == 1
+    assert meta["torch_threads"] == 1 and meta["cpu_s"] > 0
     rows = list(csv.DictReader(path.with_suffix(".csv").open()))
     assert rows and set(rows[0]) == set(LOG_COLUMNS)
     assert [int(r["timesteps"]) for r in rows] == sorted(int(r["timesteps"]) for r in rows)

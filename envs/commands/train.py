@@ -56,9 +56,9 @@ def add_parser(sub) -> None:
                    help="what the agent sees (default waypoints)")
     p.add_argument("--n-envs", type=_positive_int, default=None, help="vectorised envs (default 8)")
     p.add_argument("--n-steps", type=_positive_int, default=None, help="rollout steps per env (default 256)")
-    p.add_argument("--batch-size", type=_positive_int, default=None, help="minibatch size (default 256)")
+    p.add_argument("--batch-size", type=_positive_int, default=None, help="minibatch size (default 128)")
     p.add_argument("--eval-freq", type=_nonneg_int, default=None,
-                   help="timesteps between held-out evaluations, 0 for none (default 25000)")
+                   help="timesteps between held-out evaluations, 0 for none (default 50000)")
     p.add_argument("--eval-episodes", type=_positive_int, default=None, help="held-out maps per evaluation (default 10)")
     p.add_argument("--verbose", action="store_true", help="print SB3's progress tables")
     p.set_defaults(func=run)
