@@ -25,19 +25,22 @@ import numpy as np  # noqa: E402
 
 from agv_aco.maps import random_map  # noqa: E402
 from agv_aco.plotting import draw_map  # noqa: E402
+from agv_aco.specs import split_specs  # noqa: E402
 from agv_aco.stats import mean_ci, proportion_ci  # noqa: E402
 from envs.rollout import RolloutRecord, rollout  # noqa: E402
-from envs.sweep import paired_collisions, read_records, summarize, summary_markdown  # noqa: E402
+from envs.sweep import DEFAULT_PLANNERS, paired_collisions, read_records, summarize, summary_markdown  # noqa: E402
 
 UNSAFE, BASIC, IMPROVED, OPT = "astar:corner_cutting=true", "aco-basic", "aco-improved", "astar"
 
 
 def _planners(recs: Sequence[RolloutRecord]) -> list[str]:
+    """The planners in the records: the default four in their order first, then the others as they appear."""
     seen: list[str] = []
     for r in recs:
         if r.planner not in seen:
             seen.append(r.planner)
-    return seen
+    first = [p for p in split_specs(DEFAULT_PLANNERS) if p in seen]
+    return first + [p for p in seen if p not in first]
 
 
 def clearance_figure(recs: Sequence[RolloutRecord], out: Path) -> None:
@@ -68,7 +71,7 @@ def collisions_figure(recs: Sequence[RolloutRecord], out: Path) -> None:
                          sum(r.driven for r in recs if r.planner == n)) for n in names]
     x = np.arange(len(names))
     v = np.array([e.value for e in est])
-    err = np.array([[e.value - e.low for e in est], [e.high - e.value for e in est]])
+    err = np.clip(np.array([[e.value - e.low for e in est], [e.high - e.value for e in est]]), 0.0, None)
     axes[0].bar(x, 100 * v, yerr=100 * err, capsize=4, color="tab:red", alpha=0.7)
     axes[0].set_xticks(x, [n.replace(":", ":\n") for n in names], fontsize=8)
     axes[0].set_ylabel("runs with >= 1 collision (%)")
@@ -167,6 +170,27 @@ def paired(recs: Sequence[RolloutRecord], a: str, b: str, key: str, only_success
             f"{b} lower in {(d < -1e-9).sum()}, equal in {(abs(d) <= 1e-9).sum()}, higher in {(d > 1e-9).sum()}")
 
 
+def _pct(e) -> str:
+    return "n/a" if e.n == 0 else f"{100 * e.value:.0f}% [{100 * e.low:.0f}, {100 * e.high:.0f}]"
+
+
+def per_map_table(recs: Sequence[RolloutRecord]) -> str:
+    """Markdown: per map and planner, goal / clean / collided runs out of the runs (for a few named maps)."""
+    names = _planners(recs)
+    maps = list(dict.fromkeys(r.map_id for r in recs))
+    lines = ["| map | task | " + " | ".join(f"`{n}`" for n in names) + " |", "|---|---|" + "---:|" * len(names)]
+    for m in maps:
+        rs = [r for r in recs if r.map_id == m]
+        cells = []
+        for n in names:
+            x = [r for r in rs if r.planner == n]
+            nf = sum(not r.plan_success for r in x)
+            cells.append(f"{sum(r.success for r in x)} / {sum(r.success and r.collisions == 0 for r in x)} / "
+                         f"{sum(r.driven and r.collisions >= 1 for r in x)} of {len(x)}" + (f" ({nf} no plan)" if nf else ""))
+        lines.append(f"| `{m}` | {rs[0].start} -> {rs[0].goal} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def claims(recs: Sequence[RolloutRecord]) -> list[str]:
     """The claim checks as Markdown bullets."""
     out = []
@@ -174,7 +198,7 @@ def claims(recs: Sequence[RolloutRecord]) -> list[str]:
     if UNSAFE in names and IMPROVED in names:
         p = paired_collisions(recs, UNSAFE, IMPROVED)
         out.append(f"- Where `{UNSAFE}` collided ({p['unsafe_collided']} runs), `{IMPROVED}` collided in "
-                   f"{p['safe_collided']} of the {p['paired']} paired runs ({p['safe_rate']}).")
+                   f"{p['safe_collided']} of the {p['paired']} paired runs ({_pct(p['safe_rate'])}).")
     if BASIC in names and IMPROVED in names:
         p = paired_collisions(recs, BASIC, IMPROVED)
         out.append(f"- Where `{BASIC}` collided ({p['unsafe_collided']} runs), `{IMPROVED}` collided in "
@@ -183,8 +207,8 @@ def claims(recs: Sequence[RolloutRecord]) -> list[str]:
     cut = [r for r in driven if r.corner_cuts > 0]
     clean = [r for r in driven if r.corner_cuts == 0]
     k_cut, k_clean = sum(r.collisions >= 1 for r in cut), sum(r.collisions >= 1 for r in clean)
-    out.append(f"- Paths with >= 1 cut corner: {len(cut)} runs, {k_cut} collided ({proportion_ci(k_cut, len(cut))}); "
-               f"paths without: {len(clean)} runs, {k_clean} collided ({proportion_ci(k_clean, len(clean))}).")
+    out.append(f"- Paths with >= 1 cut corner: {len(cut)} runs, {k_cut} collided ({_pct(proportion_ci(k_cut, len(cut)))}); "
+               f"paths without: {len(clean)} runs, {k_clean} collided ({_pct(proportion_ci(k_clean, len(clean)))}).")
     for n in names:
         rs = [r for r in recs if r.planner == n and r.plan_success]
         if rs:
@@ -223,6 +247,8 @@ def main(argv: list[str] | None = None) -> int:
     collisions_figure(recs, img / f"{args.prefix}collisions.png")
     lines = [f"# Evaluation report: {args.csv}", "", summary_markdown(summarize(recs, names)), "", "## Claims", ""]
     lines += claims(recs)
+    if len({r.map_id for r in recs}) <= 20:
+        lines += ["", "Per map: reached the goal / without a collision / collided, of the runs", "", per_map_table(recs)]
     if not args.no_trajectories:
         ex = args.example or example_map(recs)
         if ex is not None:
