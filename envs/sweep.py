@@ -172,6 +172,7 @@ def read_records(path: str | os.PathLike) -> list[RolloutRecord]:
 
 
 def record_key(rec: RolloutRecord) -> Key:
+    """The resume key of a run: ``(map_id, planner spec, seed)``."""
     return rec.map_id, rec.planner, int(rec.seed)
 
 
@@ -197,10 +198,12 @@ class CsvSink:
             self._f.flush()
 
     def write(self, row: dict[str, Any]) -> None:
+        """Append one row and flush it, so a killed sweep keeps it."""
         self._w.writerow({k: _cell_text(row.get(k, "")) for k in COLUMNS})
         self._f.flush()
 
     def close(self) -> None:
+        """Close the file."""
         self._f.close()
 
 
@@ -239,6 +242,7 @@ def _init_worker(cases: list[MapCase], opts: dict[str, Any], kinds: dict, module
 
 
 def _run_one(map_id: str, spec: str, seed: int) -> tuple[bool, Any]:
+    """One run in a worker: (True, row) or (False, error text)."""
     from envs.rollout import rollout
 
     c = _CASES[map_id]

@@ -33,7 +33,8 @@ def parse_footprint(text: str) -> tuple[float, float]:
     return a, b
 
 
-def add_parser(sub) -> None:
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register ``agv-aco evaluate`` on the subcommand parsers."""
     from envs.sweep import DEFAULT_PLANNERS
 
     p = sub.add_parser(
@@ -75,6 +76,7 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Build the map cases, run the sweep (resuming), print the per-planner summary; 1 if any run raised."""
     import importlib
 
     from envs import sweep as S
