@@ -133,3 +133,34 @@ def test_read_records_round_trip(tmp_path):
     (back,) = read_records(out)
     assert back.map_id == res.records[0].map_id and back.success == res.records[0].success
     assert back.min_clearance == pytest.approx(res.records[0].min_clearance)
+
+
+class _Forward:
+    """Goal-only driver kind: forward at ``speed`` (module level, so worker processes can unpickle it)."""
+
+    needs_plan = False
+
+    def __init__(self, speed: float):
+        self.speed = speed
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, obs):
+        return [self.speed, 0.0]
+
+
+def forward_factory(arg, options):
+    return _Forward(float(options.get("speed", 0.5)))
+
+
+def test_driver_kinds_reach_worker_processes(tmp_path):
+    from envs.rollout import register_driver_kind
+    from envs.sweep import file_cases
+
+    register_driver_kind("test-forward", forward_factory)
+    cases = file_cases([ROOT / "maps" / "corridor-5x30.map"], start=(2, 0), goal=(2, 29))
+    res = run_sweep(cases, ["test-forward:x:speed=0.5", "astar"], [0, 1], tmp_path / "k.csv", workers=2, progress=False)
+    assert not res.errors and res.new == 4
+    fwd = [r for r in res.records if r.planner.startswith("test-forward")]
+    assert len(fwd) == 2 and all(r.success and r.collisions == 0 and not r.plan_time_s for r in fwd)

@@ -42,7 +42,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Plan with each planner spec on each map and seed, drive the path with the pure-pursuit tracker in "
                     "the pymunk AGV simulator, write one CSV row per run (flushed as it finishes; a rerun resumes, "
                     "skipping the (map_id, planner, seed) rows already in the file) and print a per-planner summary "
-                    "with 95%% confidence intervals. Maps: N random maps (top-left to bottom-right cell) and/or map "
+                    "with 95% confidence intervals. Maps: N random maps (top-left to bottom-right cell) and/or map "
                     "files (--map-files; start and goal: the free cells nearest the top-left and bottom-right corners "
                     "in the largest connected region, or a seeded random pair with --task random).",
     )
@@ -66,6 +66,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--stuck-time", type=float, default=8.0,
                    help="end a run as stuck after this many simulated seconds without progress (default 8)")
     p.add_argument("--out", default="results/evaluate/runs.csv", help="CSV of runs (default results/evaluate/runs.csv)")
+    p.add_argument("--resume", action="store_true", default=True,
+                   help="resume an existing CSV: skip its (map_id, planner, seed) rows, append the rest (the default)")
     p.add_argument("--overwrite", action="store_true", help="start a new CSV instead of resuming the existing one")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     p.add_argument("--import", dest="imports", action="append", default=[], metavar="MODULE",
