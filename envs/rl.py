@@ -285,13 +285,14 @@ _MODEL_CACHE: dict[tuple[str, float], tuple[Any, TrainConfig, np.ndarray]] = {}
 def load_driver(path: str | Path, options: dict | None = None) -> PPODriver:
     """Load a model saved by :func:`train` (its ``.zip`` and ``.json``) as a :class:`PPODriver`.
 
-    ``options``: ``deterministic`` (default True: the policy's mean action), ``torch_threads`` (default 1).
+    ``options``: ``deterministic`` (default True: the policy's mean action), ``torch_threads`` (default 1),
+    ``planner`` (waypoints setting: the planner spec whose path it drives in a sweep, default ``astar``).
     Loaded models are cached per path and modification time (a sweep loads each model once per process).
     """
     opts = dict(options or {})
-    bad = sorted(set(opts) - {"deterministic", "torch_threads"})
+    bad = sorted(set(opts) - {"deterministic", "torch_threads", "planner"})
     if bad:
-        raise ValueError(f"ppo driver options are deterministic, torch_threads; got unknown {bad}")
+        raise ValueError(f"ppo driver options are deterministic, torch_threads, planner; got unknown {bad}")
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no PPO model at {path}")
@@ -316,6 +317,10 @@ def load_driver(path: str | Path, options: dict | None = None) -> PPODriver:
     model, cfg, scale = _MODEL_CACHE[key]
     driver = PPODriver(model, cfg, scale, name=f"ppo:{path}")
     driver.deterministic = bool(opts.get("deterministic", True))
+    if "planner" in opts:
+        if not driver.needs_plan:
+            raise ValueError(f"model {path} is a goal-only policy (obs='goal'); it takes no planner option")
+        driver.planner = str(opts["planner"])
     return driver
 
 

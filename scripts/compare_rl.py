@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -24,10 +25,10 @@ sys.path.insert(0, str(ROOT))
 
 from envs.rl import TEST_SEED_BASE, config_path, log_path  # noqa: E402
 
-DEFAULT_MODELS = [ROOT / "models" / "ppo_waypoints_s0.zip", ROOT / "models" / "ppo_goal_s0.zip"]
+DEFAULT_MODELS = [Path("models/ppo_waypoints_s0.zip"), Path("models/ppo_goal_s0.zip")]  # relative: run from the repo root
 COLUMNS = [
-    ("planner", "planner"), ("runs", "runs"), ("success", "success"), ("collision_rate", "collision rate"),
-    ("collisions", "collisions / run"), ("time_to_goal_s", "time to goal s (ok)"),
+    ("planner", "planner"), ("runs", "runs"), ("success", "success"), ("clean", "clean success"),
+    ("collision_rate", "collision rate"), ("collisions", "collisions / run"), ("time_to_goal_s", "time to goal s (ok)"),
     ("min_clearance", "min clearance m"), ("mean_clearance", "mean clearance m"), ("stuck_rate", "stuck"),
 ]
 
@@ -76,6 +77,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--models", nargs="+", type=Path, default=DEFAULT_MODELS)
     p.add_argument("--planners", default="astar,aco-improved", help="comma-separated planner specs (pure pursuit)")
+    p.add_argument("--ppo-planners", default="aco-improved",
+                   help="extra planners whose paths the waypoints models also drive (comma-separated, '' for none)")
     p.add_argument("--maps", type=int, default=100)
     p.add_argument("--size", type=int, default=20)
     p.add_argument("--density", type=float, default=0.2)
@@ -91,7 +94,9 @@ def main(argv: list[str] | None = None) -> int:
             raise SystemExit(f"compare_rl: no model {m}; train it with scripts/train_ppo.py")
     plot_learning_curves(args.models, args.figure)
     cases = generated_cases(args.maps, size=args.size, density=args.density, seed=TEST_SEED_BASE)
-    specs = [s for s in args.planners.split(",") if s] + [f"ppo:{m}" for m in args.models]
+    specs = [s for s in args.planners.split(",") if s] + [f"ppo:{os.path.relpath(m)}" for m in args.models]
+    specs += [f"ppo:{os.path.relpath(m)}:planner={p}" for m in args.models for p in args.ppo_planners.split(",") if p
+              and json.loads(config_path(m).read_text())["config"]["obs"] == "waypoints"]
     args.out.parent.mkdir(parents=True, exist_ok=True)
     res = run_sweep(cases, specs, [0], args.out, workers=args.workers, overwrite=args.overwrite, progress=True,
                     modules=["envs.rl"])

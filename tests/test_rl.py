@@ -91,6 +91,12 @@ def test_evaluate_through_rollout_and_sweep(models, obs, tmp_path):
     rec = rollout.rollout(grid, (0, 0), (5, 5), spec, seed=0, env_kwargs={"time_limit": 5.0})
     assert rec.driven and rec.planner == spec and rec.collisions >= 0 and math.isfinite(rec.min_clearance)
     assert rec.plan_success
+    if obs == "waypoints":  # drive another planner's path
+        aco = rollout.rollout(grid, (0, 0), (5, 5), f"{spec}:planner=aco-improved", seed=0, env_kwargs={"time_limit": 5.0})
+        assert aco.plan_success and aco.driven and aco.planned_length >= rec.planned_length - 1e-9
+    else:
+        with pytest.raises(ValueError, match="goal-only"):
+            rollout.rollout(grid, (0, 0), (5, 5), f"{spec}:planner=astar", seed=0)
     cases = sweep.generated_cases(2, size=6, density=0.2, seed=TEST_SEED_BASE)
     res = sweep.run_sweep(cases, ["astar", spec], [0], tmp_path / "runs.csv", workers=1, progress=False,
                           env_kwargs={"time_limit": 5.0})
@@ -116,10 +122,15 @@ def test_same_seed_same_model_other_seed_differs():
 def test_seed_reaches_envs_and_maps():
     m = build_model(tiny(seed=7))
     venv = m.get_env()
-    assert venv._seeds == [7, 8] or getattr(venv, "_seeds", None) is None  # make_vec_env seeds env i with seed + i
     venv.reset()
     seeds = [venv.envs[i].get_wrapper_attr("map_seed") for i in range(2)]
-    assert all(0 <= s < VAL_SEED_BASE for s in seeds) and seeds[0] != seeds[1]
+
+    def expected(env_seed: int) -> int:  # make_vec_env seeds env i with seed + i; RandomMaps draws the map from it
+        rng = np.random.default_rng([env_seed, 0x5EED])
+        rng.integers(6, 9)  # the map size
+        return int(rng.integers(0, VAL_SEED_BASE))
+
+    assert seeds == [expected(7), expected(8)]
     m2 = build_model(tiny(seed=7))
     m2.get_env().reset()
     assert [m2.get_env().envs[i].get_wrapper_attr("map_seed") for i in range(2)] == seeds
