@@ -7,8 +7,8 @@ Runs the evaluation sweep (:func:`envs.sweep.run_sweep`, the same rows as ``agv-
 ``--maps`` random ``--size`` maps of density ``--density`` with seeds from ``envs.rl.TEST_SEED_BASE``
 (never used in training or in the periodic evaluation), corner to corner, for the planners
 (``--planners``, driven by pure pursuit) and ``ppo:MODEL`` for every model. Writes the CSV of runs
-(``--out``; reruns resume), a Markdown summary beside it (``.md``) and the learning-curve figure
-(``--figure``) from the models' ``.csv`` logs.
+(``--out``; reruns resume), a Markdown summary beside it (``.md``), the learning-curve figure
+(``--figure``) from the models' ``.csv`` logs and a figure of the trajectories on one map (``--trajectories``).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT))
 
 from envs.rl import TEST_SEED_BASE, config_path, log_path  # noqa: E402
 
-DEFAULT_MODELS = [Path("models/ppo_waypoints_s0.zip"), Path("models/ppo_goal_s0.zip")]  # relative: run from the repo root
+DEFAULT_MODELS = [Path(f"models/ppo_{o}_s{s}.zip") for s in (0, 1) for o in ("waypoints", "goal")]  # run from the repo root
 COLUMNS = [
     ("planner", "planner"), ("runs", "runs"), ("success", "success"), ("clean", "clean success"),
     ("collision_rate", "collision rate"), ("collisions", "collisions / run"), ("time_to_goal_s", "time to goal s (ok)"),
@@ -45,17 +45,20 @@ def plot_learning_curves(models: list[Path], out: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    colours = {"waypoints": ["tab:blue", "tab:cyan", "navy"], "goal": ["tab:orange", "tab:red", "gold"]}
     for m in models:
         rows = list(csv.DictReader(log_path(m).open()))
         meta = json.loads(config_path(m).read_text())
-        label = f"{meta['config']['obs']} ({meta['timesteps'] / 1e6:.2g}M steps, {meta['wall_s'] / 60:.1f} min)"
+        c = meta["config"]
+        label = f"{c['obs']} seed {c['seed']} ({meta['timesteps'] / 1e6:.2g}M steps, {meta['wall_s'] / 60:.1f} min)"
         tr = [r for r in rows if r["success_rate"] != ""]
         ev = [r for r in rows if r["eval_success_rate"] != ""]
         t = [int(r["timesteps"]) for r in tr]
-        axes[0].plot(t, [100 * _float(r["success_rate"]) for r in tr], label=label)
-        axes[1].plot(t, [_float(r["ep_reward"]) for r in tr], label=label)
+        col = colours.get(c["obs"], ["k"]).pop(0) if colours.get(c["obs"]) else None
+        axes[0].plot(t, [100 * _float(r["success_rate"]) for r in tr], label=label, color=col, lw=1.2)
+        axes[1].plot(t, [_float(r["ep_reward"]) for r in tr], label=label, color=col, lw=1.2)
         axes[2].plot([int(r["timesteps"]) for r in ev], [100 * _float(r["eval_success_rate"]) for r in ev], marker="o",
-                     ms=3, label=label)
+                     ms=3, label=label, color=col, lw=1.2)
     axes[0].set_title("training episodes: success % (last 100)")
     axes[1].set_title("training episodes: return (last 100)")
     n_eval = json.loads(config_path(models[0]).read_text())["config"]["eval_episodes"]
@@ -68,6 +71,46 @@ def plot_learning_curves(models: list[Path], out: Path) -> None:
     axes[0].legend(fontsize=8)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def plot_trajectories(map_seed: int, specs: list[str], out: Path, size: int = 20, density: float = 0.2) -> None:
+    """One held-out map: each spec's planned path (if any), driven trajectory and collisions, one panel per spec."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from agv_aco.maps import random_map
+    from agv_aco.plotting import draw_map
+    from envs.rollout import rollout
+
+    grid = random_map(size, size, density, seed=map_seed)
+    start, goal = (0, 0), (size - 1, size - 1)
+    fig, axes = plt.subplots(1, len(specs), figsize=(4.6 * len(specs), 5.0), squeeze=False)
+    for ax, spec in zip(axes.flat, specs, strict=True):
+        rec = rollout(grid, start, goal, spec, 0, keep_trajectory=True)
+        draw_map(ax, grid)
+        if rec.path:
+            xy = np.array([grid.centre(c) for c in rec.path])
+            ax.plot(xy[:, 0], xy[:, 1], "--", color="tab:blue", linewidth=1.2, label="planned path (A*)")
+        t = rec.trajectory
+        ax.plot(t[:, 0], t[:, 1], "-", color="tab:orange", linewidth=2.0, label="driven")
+        if rec.collision_log:
+            c = np.array([(x, y) for _, x, y in rec.collision_log])
+            ax.plot(c[:, 0], c[:, 1], "x", color="tab:red", markersize=9, markeredgewidth=2, label="collision")
+        for cell, mk, col in ((start, "o", "tab:green"), (goal, "*", "tab:red")):
+            x, y = grid.centre(cell)
+            ax.plot([x], [y], mk, color=col, markersize=11)
+        outcome = f"goal in {rec.time_to_goal_s:.1f} s" if rec.success else ("stuck" if rec.stuck else "timed out")
+        driver = "pure pursuit on A*" if spec == "astar" else spec
+        ax.set_title(f"{driver}\n{outcome}, {rec.collisions} collision(s), min clearance {rec.min_clearance:.2f} m",
+                     fontsize=8)
+        ax.legend(loc="lower left", fontsize=7)
+    fig.suptitle(f"held-out map: random {size}x{size}, density {density:g}, seed {map_seed}", fontsize=9)
+    fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)
 
@@ -85,6 +128,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--out", type=Path, default=ROOT / "results" / "rl_comparison.csv")
     p.add_argument("--figure", type=Path, default=ROOT / "docs" / "images" / "rl_learning_curves.png")
+    p.add_argument("--trajectories", type=Path, default=ROOT / "docs" / "images" / "rl_trajectories.png")
+    p.add_argument("--trajectory-map", type=int, default=TEST_SEED_BASE + 16,
+                   help="map seed of the trajectory figure (default: one where the goal-only agent gets stuck)")
     p.add_argument("--overwrite", action="store_true")
     args = p.parse_args(argv)
     from envs.sweep import generated_cases, run_sweep, summarize, summary_markdown
@@ -93,6 +139,8 @@ def main(argv: list[str] | None = None) -> int:
         if not m.is_file():
             raise SystemExit(f"compare_rl: no model {m}; train it with scripts/train_ppo.py")
     plot_learning_curves(args.models, args.figure)
+    traj_specs = ["astar"] + [f"ppo:{os.path.relpath(m)}" for m in args.models[:2]]  # the first two models
+    plot_trajectories(args.trajectory_map, traj_specs, args.trajectories, args.size, args.density)
     cases = generated_cases(args.maps, size=args.size, density=args.density, seed=TEST_SEED_BASE)
     specs = [s for s in args.planners.split(",") if s] + [f"ppo:{os.path.relpath(m)}" for m in args.models]
     specs += [f"ppo:{os.path.relpath(m)}:planner={p}" for m in args.models for p in args.ppo_planners.split(",") if p
