@@ -39,7 +39,7 @@ def _nonneg_int(text: str) -> int:
     return v
 
 
-def add_parser(sub) -> None:
+def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the `train` subcommand."""
     p = sub.add_parser(
         "train", help="train a PPO baseline (stable-baselines3) on random maps",
