@@ -211,3 +211,14 @@ def test_cli_bad_args(tmp_path, args, match, capsys):
         code = exc.code
     assert code == 2
     assert __import__("re").search(match, capsys.readouterr().err)
+
+
+def test_random_tasks_draw_connected_start_goal_pairs():
+    env = make_train_env(tiny(random_tasks=1.0))
+    tasks = set()
+    for s in range(6):
+        env.reset(seed=s)
+        u = env.unwrapped
+        tasks.add((u.start, u.goal))
+        assert u.start != u.goal and u.path is not None and u.path[0] == u.start and u.path[-1] == u.goal
+    assert len(tasks) > 1 and any(t != ((0, 0), (u.grid.height - 1, u.grid.width - 1)) for t in tasks)
