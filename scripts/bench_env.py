@@ -1,6 +1,6 @@
 """Benchmark AGVGridEnv: steps/s of one env, reset time, and the split between physics, rays and the rest.
 
-    /work/venv/bin/python scripts/bench_env.py [--steps 3000] [--repeats 5] [--rays 16]
+    python scripts/bench_env.py [--steps 3000] [--repeats 5] [--rays 16]
 
 Every figure is the median over ``--repeats`` runs. The split times each part alone at the poses
 of a recorded random-action run: ``physics`` is ``World.step`` for ``frame_skip`` substeps,

@@ -1,6 +1,6 @@
 """Benchmark the paper-setting sweep: 100 random 20x20 maps (density 0.3) x the 4 default planners.
 
-    /work/venv/bin/python scripts/bench_evaluate.py [--repeats 3] [--workers 2] [--maps 100]
+    python scripts/bench_evaluate.py [--repeats 3] [--workers 2] [--maps 100]
 
 Each repeat runs ``agv-aco evaluate --maps N --seed 0 --workers K --overwrite`` as a fresh process
 (interpreter start, imports, worker start-up and numba cache loads included) into a temporary CSV

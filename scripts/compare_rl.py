@@ -1,7 +1,7 @@
 """Compare trained PPO baselines with pure pursuit on planned paths, on held-out random maps; plot learning curves.
 
-    /work/venv/bin/python scripts/compare_rl.py                       # the default models in models/
-    /work/venv/bin/python scripts/compare_rl.py --maps 20 --models a.zip b.zip --out /tmp/cmp.csv
+    python scripts/compare_rl.py                       # the default models in models/
+    python scripts/compare_rl.py --maps 20 --models a.zip b.zip --out /tmp/cmp.csv
 
 Runs the evaluation sweep (:func:`envs.sweep.run_sweep`, the same rows as ``agv-aco evaluate``) over
 ``--maps`` random ``--size`` maps of density ``--density`` with seeds from ``envs.rl.TEST_SEED_BASE``

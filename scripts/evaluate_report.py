@@ -1,6 +1,6 @@
 """Figures and claim-by-claim numbers from an `agv-aco evaluate` CSV (docs/evaluation.md is built from them).
 
-    /work/venv/bin/python scripts/evaluate_report.py --csv results/evaluate/paper-20x20.csv \
+    python scripts/evaluate_report.py --csv results/evaluate/paper-20x20.csv \
         [--images docs/images] [--prefix eval_] [--report results/evaluate/report.md]
 
 Writes ``<prefix>clearance.png`` (footprint clearance per planner), ``<prefix>collisions.png``

@@ -1,6 +1,6 @@
 """Footprint sweep: the same planners' paths driven with AGVs from small to near one cell wide.
 
-    /work/venv/bin/python scripts/footprint_sweep.py [--maps 100] [--widths 0.3,0.4,...] [--aspect 1.5] \
+    python scripts/footprint_sweep.py [--maps 100] [--widths 0.3,0.4,...] [--aspect 1.5] \
         [--workers 2] [--out results/evaluate/footprint] [--figure docs/images/eval_footprint.png]
 
 For each width W the footprint is ``aspect * W`` long by ``W`` wide (the default 0.6 x 0.4 m AGV has

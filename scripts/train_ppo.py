@@ -1,7 +1,7 @@
 """Train the default PPO baselines (both settings, or one) with `envs.rl.train`; print a summary per run.
 
-    /work/venv/bin/python scripts/train_ppo.py                      # both settings, defaults, into models/
-    /work/venv/bin/python scripts/train_ppo.py --obs goal --timesteps 200000 --seed 1 --out-dir /tmp/m
+    python scripts/train_ppo.py                      # both settings, defaults, into models/
+    python scripts/train_ppo.py --obs goal --timesteps 200000 --seed 1 --out-dir /tmp/m
 
 Writes ``OUT_DIR/ppo_<obs>_s<seed>.zip`` with its ``.json`` (config, wall time, final evaluation) and
 ``.csv`` (learning curve). Each setting is the same as ``agv-aco train --obs <obs> --seed S --out ...``.
