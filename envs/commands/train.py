@@ -43,7 +43,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the `train` subcommand."""
     p = sub.add_parser(
         "train", help="train a PPO baseline (stable-baselines3) on random maps",
-        description="Train PPO on AGVGrid with a new seeded random map every episode (sizes 10..20, density 0.2) "
+        description="Train PPO on AGVGrid with a new seeded random map every episode (sides 8..16, density 0.2) "
                     "and evaluate it periodically on held-out 20x20 maps. --obs waypoints: the agent sees the A* "
                     "waypoints (learned tracking); --obs goal: only the goal and its rays (end-to-end navigation). "
                     "Writes OUT (.zip model), OUT with .json (config and results) and .csv (learning curve).",
