@@ -81,10 +81,9 @@ def plot_trajectories(map_seed: int, specs: list[str], out: Path, size: int = 20
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
 
     from agv_aco.maps import random_map
-    from agv_aco.plotting import draw_map
+    from envs.plotting import draw_rollout
     from envs.rollout import rollout
 
     grid = random_map(size, size, density, seed=map_seed)
@@ -92,18 +91,7 @@ def plot_trajectories(map_seed: int, specs: list[str], out: Path, size: int = 20
     fig, axes = plt.subplots(1, len(specs), figsize=(4.6 * len(specs), 5.0), squeeze=False)
     for ax, spec in zip(axes.flat, specs, strict=True):
         rec = rollout(grid, start, goal, spec, 0, keep_trajectory=True)
-        draw_map(ax, grid)
-        if rec.path:
-            xy = np.array([grid.centre(c) for c in rec.path])
-            ax.plot(xy[:, 0], xy[:, 1], "--", color="tab:blue", linewidth=1.2, label="planned path (A*)")
-        t = rec.trajectory
-        ax.plot(t[:, 0], t[:, 1], "-", color="tab:orange", linewidth=2.0, label="driven")
-        if rec.collision_log:
-            c = np.array([(x, y) for _, x, y in rec.collision_log])
-            ax.plot(c[:, 0], c[:, 1], "x", color="tab:red", markersize=9, markeredgewidth=2, label="collision")
-        for cell, mk, col in ((start, "o", "tab:green"), (goal, "*", "tab:red")):
-            x, y = grid.centre(cell)
-            ax.plot([x], [y], mk, color=col, markersize=11)
+        draw_rollout(ax, grid, rec, start, goal, path_label="planned path (A*)")
         outcome = f"goal in {rec.time_to_goal_s:.1f} s" if rec.success else ("stuck" if rec.stuck else "timed out")
         driver = "pure pursuit on A*" if spec == "astar" else spec
         ax.set_title(f"{driver}\n{outcome}, {rec.collisions} collision(s), min clearance {rec.min_clearance:.2f} m",

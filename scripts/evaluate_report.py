@@ -24,9 +24,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from agv_aco.maps import random_map  # noqa: E402
-from agv_aco.plotting import draw_map  # noqa: E402
 from agv_aco.specs import split_specs  # noqa: E402
 from agv_aco.stats import mean_ci, proportion_ci  # noqa: E402
+from envs.plotting import draw_rollout  # noqa: E402
 from envs.rollout import RolloutRecord, rollout  # noqa: E402
 from envs.sweep import DEFAULT_PLANNERS, paired_collisions, read_records, summarize, summary_markdown  # noqa: E402
 
@@ -124,19 +124,7 @@ def trajectories_figure(map_id: str, names: Sequence[str], out: Path, env_kwargs
     for ax, name in zip(axes.flat, names, strict=False):
         rec = rollout(grid, start, goal, name, 0, map_id=map_id, env_kwargs=env_kwargs, keep_trajectory=True)
         recs.append(rec)
-        draw_map(ax, grid)
-        if rec.path:
-            xy = grid.centres(rec.path)
-            ax.plot(xy[:, 0], xy[:, 1], "--", color="tab:blue", linewidth=1.2, label="planned path")
-        if rec.trajectory is not None:
-            t = rec.trajectory
-            ax.plot(t[:, 0], t[:, 1], "-", color="tab:orange", linewidth=2.0, label="driven")
-        if rec.collision_log:
-            c = np.array([(x, y) for _, x, y in rec.collision_log])
-            ax.plot(c[:, 0], c[:, 1], "x", color="tab:red", markersize=9, markeredgewidth=2, label="collision")
-        for cell, mk, col in ((start, "o", "tab:green"), (goal, "*", "tab:red")):
-            x, y = grid.centre(cell)
-            ax.plot([x], [y], mk, color=col, markersize=11)
+        draw_rollout(ax, grid, rec, start, goal)
         outcome = "goal" if rec.success else ("stuck" if rec.stuck else "timed out")
         ax.set_title(f"{name}\nplanned {rec.planned_length:.1f} m, {int(rec.turns)} turns, {int(rec.corner_cuts)} cut corners\n"
                      f"{outcome}, {int(rec.collisions)} collisions, min clearance {rec.min_clearance:.2f} m", fontsize=8)
