@@ -20,7 +20,6 @@ PASSABLE = frozenset(".GS")
 #: The project's default map: the paper's setting (20x20, random obstacles), corner to corner.
 DEFAULT_MAP_SEED = 2024
 DEFAULT_MAP_DENSITY = 0.3
-MAPS_DIR = Path(__file__).resolve().parent.parent / "maps"
 
 
 class MapFormatError(ValueError):
