@@ -9,34 +9,24 @@ import math
 DEFAULT_TIMESTEPS = 1_000_000
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text.replace("_", ""))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return v
+def _int_in(low: int, high: float, what: str):
+    """An argparse type: an integer in [low, high) (underscores allowed), else an error saying ``what``."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text.replace("_", ""))
+        except ValueError:
+            v = None
+        if v is None or not low <= v < high:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+        return v
+
+    return parse
 
 
-def _seed(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer seed in [0, 2**31), got {text!r}") from None
-    if not 0 <= v < 2**31:
-        raise argparse.ArgumentTypeError(f"expected an integer seed in [0, 2**31), got {text!r}")
-    return v
-
-
-def _nonneg_int(text: str) -> int:
-    try:
-        v = int(text.replace("_", ""))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
-    return v
+_positive_int = _int_in(1, math.inf, "a positive integer")
+_nonneg_int = _int_in(0, math.inf, "an integer >= 0")
+_seed = _int_in(0, 2**31, "an integer seed in [0, 2**31)")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
