@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from agv_aco.grid import Cell, GridMap
+from agv_aco.grid import Cell, GridMap, direction_label
 from agv_aco.moves import step_matrix
 
 
@@ -42,8 +42,6 @@ def path_problems(grid: GridMap, path: list[Cell], corner_cutting: bool = False,
             problems.append(f"cell {n} {tuple(cell)} is an obstacle")
     if problems:
         return problems
-    from agv_aco.grid import direction_label
-
     for n in range(len(path) - 1):
         (r0, c0), (r1, c1) = path[n], path[n + 1]
         dr, dc = r1 - r0, c1 - c0

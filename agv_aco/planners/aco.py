@@ -30,6 +30,7 @@ from agv_aco.heuristics import GOAL_AWARE, HEURISTICS, heuristic_matrix
 from agv_aco.metrics import path_problems
 from agv_aco.moves import DEAD_CORNER_MODES, move_matrix, neighbour_table
 from agv_aco.planners import aco_kernels as K
+from agv_aco.planners.base import make_result
 from agv_aco.result import PlanResult
 
 #: The evaporation rate chosen by ``scripts/sweep_rho.py`` (docs/algorithm.md).
@@ -109,8 +110,6 @@ def stable_iteration(best_so_far: np.ndarray) -> int:
 def run_aco(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig, seed: Any = None,
             name: str = "aco") -> PlanResult:
     """Run the ant colony under ``config``; the result carries per-iteration history and stats."""
-    from agv_aco.planners.base import make_result
-
     t0 = time.perf_counter()
     c = config
     rng = np.random.default_rng(seed)

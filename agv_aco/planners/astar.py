@@ -14,6 +14,7 @@ import numpy as np
 
 from agv_aco.grid import DIRECTION_OFFSETS, SQRT2, GridMap
 from agv_aco.moves import DEAD_CORNER_MODES, move_matrix
+from agv_aco.planners.base import make_result
 
 _DR = DIRECTION_OFFSETS[:, 0].copy()
 _DC = DIRECTION_OFFSETS[:, 1].copy()
@@ -148,8 +149,6 @@ def _move_mask(grid: GridMap, d: np.ndarray, key: tuple) -> tuple[np.ndarray, np
 
 def _run(grid: GridMap, start: tuple[int, int], goal: tuple[int, int], weight: float,
          corner_cutting: bool, dead_corners: str):
-    from agv_aco.planners.base import make_result  # local: base imports the planners
-
     if dead_corners not in DEAD_CORNER_MODES:
         raise ValueError(f"dead_corners must be one of {DEAD_CORNER_MODES}, got {dead_corners!r}")
     t0 = time.perf_counter()
