@@ -12,7 +12,7 @@ matplotlib.use("Agg", force=False)
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from agv_aco.grid import Cell, GridMap  # noqa: E402
+from agv_aco.core.grid import Cell, GridMap  # noqa: E402
 
 
 def draw_map(ax, grid: GridMap, grid_lines: bool = True) -> None:

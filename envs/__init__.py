@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from envs.agv_grid import DEFAULT_REWARD_WEIGHTS, AGVGridEnv, default_config
+from envs.config import DEFAULT_REWARD_WEIGHTS, EnvConfig, default_config
+from envs.env import AGVGridEnv
 
-ENTRY_POINT = "envs.agv_grid:AGVGridEnv"
+ENTRY_POINT = "envs.env:AGVGridEnv"
 
 #: registered id -> keyword arguments it binds
 ENV_IDS: dict[str, dict] = {
@@ -32,4 +33,4 @@ def register_envs() -> None:
 
 register_envs()
 
-__all__ = ["AGVGridEnv", "DEFAULT_REWARD_WEIGHTS", "ENV_IDS", "default_config", "register_envs"]
+__all__ = ["AGVGridEnv", "DEFAULT_REWARD_WEIGHTS", "ENV_IDS", "EnvConfig", "default_config", "register_envs"]

@@ -23,7 +23,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 import pymunk
 
-from agv_aco.grid import GridMap
+from agv_aco.core.grid import GridMap
 
 AGV_TYPE = 1
 OBSTACLE_TYPE = 2

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from agv_aco.core.grid import Cell, GridMap
+from envs.sensors import footprint_corners
 
 Colour = tuple[int, int, int]
 
@@ -94,3 +99,31 @@ class Canvas:
         x, y = centre_xy
         self.polygon(np.array([(x - half, y - half), (x + half, y - half), (x + half, y + half), (x - half, y + half)]),
                      colour)
+
+
+def draw_scene(grid: GridMap, start: Cell, goal_xy: tuple[float, float], waypoints: np.ndarray | None, next_index: int,
+               n_next: int, trace: np.ndarray, pose: tuple[float, float, float] | None, rays: np.ndarray | None,
+               angles: np.ndarray, footprint: tuple[float, float], px: int) -> np.ndarray:
+    """One rgb frame: start, goal, the path with its next ``n_next`` waypoints, the trace, the rays and the AGV."""
+    cv = Canvas(grid.occupancy, grid.cell_size, px)
+    l = grid.cell_size
+    cv.square(grid.centre(start), 0.3 * l, START)
+    cv.square(goal_xy, 0.3 * l, GOAL)
+    if waypoints is not None:
+        cv.polyline(waypoints, PATH, 1)
+        cv.dots(waypoints, PATH, 2)
+        i0 = min(next_index, len(waypoints) - 1)
+        cv.dots(waypoints[i0:i0 + n_next], NEXT, 3)
+    cv.polyline(trace, TRACE, 0)
+    if pose is not None:
+        x, y, th = pose
+        length, width = footprint
+        if rays is not None:
+            ends = np.column_stack((x + rays * np.cos(th + angles), y + rays * np.sin(th + angles)))
+            for e in ends:
+                cv.polyline(np.array([(x, y), e]), RAY, 0)
+        cv.polygon(footprint_corners(x, y, th, length, width), AGV)
+        front = footprint_corners(x + 0.4 * length * math.cos(th), y + 0.4 * length * math.sin(th), th, 0.2 * length,
+                                  0.8 * width)
+        cv.polygon(front, AGV_FRONT)
+    return cv.img

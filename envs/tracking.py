@@ -36,18 +36,15 @@ from typing import Any
 
 import numpy as np
 
+from envs.episode import run_episode
+
 
 def drive(env: Any, tracker: PurePursuit | None = None, *, seed: int | None = None, options: dict | None = None,
           from_state: bool = False) -> dict[str, Any]:
     """Reset ``env`` (``seed``, ``options``) and drive one episode with ``tracker``; return the last step's info."""
     tracker = tracker or PurePursuit.from_env(env)
-    obs, info = env.reset(seed=seed, options=options)
-    tracker.reset()
-    while True:
-        action = tracker.act_env(env) if from_state else tracker(obs)
-        obs, _, terminated, truncated, info = env.step(action)
-        if terminated or truncated:
-            return info
+    act = (lambda obs: tracker.act_env(env)) if from_state else tracker
+    return run_episode(env, act, seed=seed, options=options, on_reset=tracker.reset).info
 
 
 @dataclass
@@ -110,7 +107,7 @@ class PurePursuit:
         """Normalised action from the env's state: all remaining waypoints, not only the observed K."""
         u = env.unwrapped
         x, y, th = u.world.pose
-        wp = u.path_xy[min(u._wi, len(u.path_xy) - 1):]
+        wp = u.path_xy[min(u.waypoint_index, len(u.path_xy) - 1):]
         c, s = math.cos(th), math.sin(th)
         dx, dy = wp[:, 0] - x, wp[:, 1] - y
         body = np.column_stack((c * dx + s * dy, -s * dx + c * dy))

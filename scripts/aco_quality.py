@@ -19,12 +19,15 @@ from pathlib import Path
 
 import numpy as np
 
-from agv_aco import experiments as X
-from agv_aco.benchmark import map_for
-from agv_aco.maps import default_map, default_task, load_map, read_scenarios
+from agv_aco.experiments.protocols import BASELINES, ablation, aggregate, multi_map, warm_up
+from agv_aco.experiments.tables import to_markdown, write_csv
+from agv_aco.maps import default_map, default_task, load_map, random_maps, read_scenarios, scenario_map_path
+from agv_aco.plain import jsonable
 from agv_aco.planners import plan
 
 SCEN = ["maze-32-32-2-random-1.scen", "random-32-32-20-random-1.scen", "room-32-32-4-random-1.scen", "arena.map.scen"]
+#: the random maps of ``--maps``: 20x20, density 0.3, seeds 1000.. (the seeds the documented numbers used)
+MAPS_SIZE, MAPS_DENSITY, MAPS_SEED = 20, 0.3, 1000
 SETTINGS = {
     "improved defaults": {},
     "improved + backtrack": {"backtrack": True},
@@ -37,7 +40,7 @@ def movingai(bench: Path, rows: int, seeds: int, budgets: list[int]) -> list[dic
     out = []
     for name in SCEN:
         scen = bench / "movingai" / "scen" / name
-        grid = load_map(map_for(scen))
+        grid = load_map(scenario_map_path(scen))
         chosen = sorted(read_scenarios(scen), key=lambda r: -r.optimal_length)[:rows]
         for label, opts in SETTINGS.items():
             for it in budgets:
@@ -58,7 +61,7 @@ def movingai(bench: Path, rows: int, seeds: int, budgets: list[int]) -> list[dic
                             "gap_pct_median": float(np.median(gaps)) if gaps else float("nan"),
                             "optimal_runs": float(np.mean(np.array(gaps) < 1e-3)) if gaps else 0.0,  # scen lengths are rounded
                             "failures": fails, "ms_per_run": 1000 * (time.perf_counter() - t0) / runs})
-                print(X.to_markdown([out[-1]]).splitlines()[-1], flush=True)
+                print(to_markdown([out[-1]]).splitlines()[-1], flush=True)
     return out
 
 
@@ -76,29 +79,29 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     grid = default_map()
     s, e = default_task(grid)
-    X.warm_up(grid, s, e)
+    warm_up(grid, s, e)
     report: dict = {}
-    rows = X.ablation(grid, s, e, args.seeds, variants={k: X.BASELINES[k] for k in list(X.BASELINES)})
+    rows = ablation(grid, s, e, args.seeds, variants=BASELINES)
     cols = ["variant", "length_mean", "length_std", "astar", "gap_pct", "optimal_runs", "turns_mean"]
-    print(f"## default map, {args.seeds} seeds, M = 50, NC_max = 50\n" + X.to_markdown(rows, cols))
+    print(f"## default map, {args.seeds} seeds, M = 50, NC_max = 50\n" + to_markdown(rows, cols))
     report["default"] = rows
-    mm = X.multi_map(X.random_maps(args.maps), args.seeds, progress=True)
-    agg = X.aggregate(mm)
+    mm = multi_map(random_maps(args.maps, MAPS_SIZE, MAPS_DENSITY, seed=MAPS_SEED), args.seeds, progress=True)
+    agg = aggregate(mm)
     print(f"\n## {args.maps} random 20x20 maps, {args.seeds} seeds each\n" +
-          X.to_markdown(agg, ["planner", "maps", "gap_pct", "gap_pct_max", "optimal_runs", "iterations_to_stable_mean"]))
+          to_markdown(agg, ["planner", "maps", "gap_pct", "gap_pct_max", "optimal_runs", "iterations_to_stable_mean"]))
     report["random_maps"] = agg
-    X.write_csv(mm, out / "random_maps.csv")
+    write_csv(mm, out / "random_maps.csv")
     bench = Path(args.bench_dir)
     if (bench / "movingai").is_dir():
         print(f"\n## MovingAI: {args.scen_rows} longest scenarios per map, {args.scen_seeds} seeds, M = 50")
         cols = ["map", "size", "setting", "iterations", "scenarios", "astar_matches", "optimal_mean", "runs",
                 "gap_pct_mean", "gap_pct_median", "optimal_runs", "failures", "ms_per_run"]
-        print(X.to_markdown([dict.fromkeys(cols, "")], cols).splitlines()[0])
+        print(to_markdown([dict.fromkeys(cols, "")], cols).splitlines()[0])
         mv = movingai(bench, args.scen_rows, args.scen_seeds, [int(b) for b in args.budgets.split(",")])
         report["movingai"] = mv
-        X.write_csv(mv, out / "movingai.csv")
-        (out / "movingai.md").write_text(X.to_markdown(mv, cols) + "\n")
-    (out / "quality.json").write_text(json.dumps(X.jsonable(report), indent=1))
+        write_csv(mv, out / "movingai.csv")
+        (out / "movingai.md").write_text(to_markdown(mv, cols) + "\n")
+    (out / "quality.json").write_text(json.dumps(jsonable(report), indent=1))
 
 
 if __name__ == "__main__":

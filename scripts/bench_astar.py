@@ -14,8 +14,8 @@ import sys
 import time
 from pathlib import Path
 
-from agv_aco.benchmark import map_for, run_scenarios
-from agv_aco.maps import load_map, read_scenarios
+from agv_aco.experiments.movingai import run_scenarios
+from agv_aco.maps import load_map, read_scenarios, scenario_map_path
 from agv_aco.planners import plan
 
 
@@ -34,7 +34,7 @@ def main() -> int:
           f"{'p90 ms':>8s} {'vs ' + args.baseline:>12s}")
     all_ok = True
     for scen in sorted(scen_dir.glob("*.scen")):
-        grid = load_map(map_for(scen))
+        grid = load_map(scenario_map_path(scen))
         n = len(read_scenarios(scen))
         rows = list(range(n if args.limit is None else min(n, args.limit)))
         first = read_scenarios(scen)[0]

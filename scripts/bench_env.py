@@ -20,7 +20,7 @@ import gymnasium as gym
 import numpy as np
 import pymunk
 
-import envs  # noqa: F401
+from envs import register_envs
 from envs.sensors import cast_rays_into, footprint_clearance
 from envs.tracking import PurePursuit
 
@@ -136,6 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--rays", type=int, default=16)
     args = p.parse_args(argv)
+    register_envs()  # the AGVGrid-v0 ids (already done by importing envs; idempotent)
     actions = _actions(args.steps, 1)
     rows: dict[str, list[float]] = {}
 

@@ -3,8 +3,8 @@
     python scripts/compare_rl.py                       # the default models in models/
     python scripts/compare_rl.py --maps 20 --models a.zip b.zip --out /tmp/cmp.csv
 
-Runs the evaluation sweep (:func:`envs.sweep.run_sweep`, the same rows as ``agv-aco evaluate``) over
-``--maps`` random ``--size`` maps of density ``--density`` with seeds from ``envs.rl.TEST_SEED_BASE``
+Runs the evaluation sweep (:func:`envs.eval.sweep.run_sweep`, the same rows as ``agv-aco evaluate``) over
+``--maps`` random ``--size`` maps of density ``--density`` with seeds from ``envs.rl.config.TEST_SEED_BASE``
 (never used in training or in the periodic evaluation), corner to corner, for the planners
 (``--planners``, driven by pure pursuit) and ``ppo:MODEL`` for every model. Writes the CSV of runs
 (``--out``; reruns resume), a Markdown summary beside it (``.md``), the learning-curve figure
@@ -20,10 +20,21 @@ import os
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+import matplotlib
 
-from envs.rl import TEST_SEED_BASE, config_path, log_path  # noqa: E402
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from agv_aco.maps import random_map  # noqa: E402
+from envs.eval.cases import generated_cases  # noqa: E402
+from envs.eval.plotting import draw_rollout  # noqa: E402
+from envs.eval.rollout import rollout  # noqa: E402
+from envs.eval.summary import summarize, summary_markdown  # noqa: E402
+from envs.eval.sweep import run_sweep  # noqa: E402
+from envs.rl.config import TEST_SEED_BASE  # noqa: E402
+from envs.rl.drivers import config_path, log_path, register_driver_kinds  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
 
 DEFAULT_MODELS = [Path(f"models/ppo_{o}_s{s}.zip") for s in (0, 1) for o in ("waypoints", "goal")]  # run from the repo root
 COLUMNS = [
@@ -39,11 +50,6 @@ def _float(v: str) -> float:
 
 def plot_learning_curves(models: list[Path], out: Path) -> None:
     """Training success rate, episode reward and held-out success rate against timesteps, one line per model."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
     colours = {"waypoints": ["tab:blue", "tab:cyan", "navy"], "goal": ["tab:orange", "tab:red", "gold"]}
     for m in models:
@@ -77,15 +83,6 @@ def plot_learning_curves(models: list[Path], out: Path) -> None:
 
 def plot_trajectories(map_seed: int, specs: list[str], out: Path, size: int = 20, density: float = 0.2) -> None:
     """One held-out map: each spec's planned path (if any), driven trajectory and collisions, one panel per spec."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from agv_aco.maps import random_map
-    from envs.plotting import draw_rollout
-    from envs.rollout import rollout
-
     grid = random_map(size, size, density, seed=map_seed)
     start, goal = (0, 0), (size - 1, size - 1)
     fig, axes = plt.subplots(1, len(specs), figsize=(4.6 * len(specs), 5.0), squeeze=False)
@@ -121,8 +118,7 @@ def main(argv: list[str] | None = None) -> int:
                    help="map seed of the trajectory figure (default: one where the goal-only agent gets stuck)")
     p.add_argument("--overwrite", action="store_true")
     args = p.parse_args(argv)
-    from envs.sweep import generated_cases, run_sweep, summarize, summary_markdown
-
+    register_driver_kinds()  # the ppo:PATH specs (the sweep hands the kind on to its workers)
     for m in args.models:
         if not m.is_file():
             raise SystemExit(f"compare_rl: no model {m}; train it with scripts/train_ppo.py")
@@ -134,8 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     specs += [f"ppo:{os.path.relpath(m)}:planner={p}" for m in args.models for p in args.ppo_planners.split(",") if p
               and json.loads(config_path(m).read_text())["config"]["obs"] == "waypoints"]
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    res = run_sweep(cases, specs, [0], args.out, workers=args.workers, overwrite=args.overwrite, progress=True,
-                    modules=["envs.rl"])
+    res = run_sweep(cases, specs, [0], args.out, workers=args.workers, overwrite=args.overwrite, progress=True)
     for e in res.errors:
         print(e, file=sys.stderr)
     table = summary_markdown(summarize(res.records, order=specs), COLUMNS)

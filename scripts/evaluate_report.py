@@ -26,9 +26,11 @@ import numpy as np  # noqa: E402
 from agv_aco.maps import random_map  # noqa: E402
 from agv_aco.specs import split_specs  # noqa: E402
 from agv_aco.stats import mean_ci, proportion_ci  # noqa: E402
-from envs.plotting import draw_rollout  # noqa: E402
-from envs.rollout import RolloutRecord, rollout  # noqa: E402
-from envs.sweep import DEFAULT_PLANNERS, paired_collisions, read_records, summarize, summary_markdown  # noqa: E402
+from envs.eval.plotting import draw_rollout  # noqa: E402
+from envs.eval.rollout import RolloutRecord, rollout  # noqa: E402
+from envs.eval.store import read_records  # noqa: E402
+from envs.eval.summary import paired_collisions, summarize, summary_markdown  # noqa: E402
+from envs.eval.sweep import DEFAULT_PLANNERS  # noqa: E402
 
 UNSAFE, BASIC, IMPROVED, OPT = "astar:corner_cutting=true", "aco-basic", "aco-improved", "astar"
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
 from pathlib import Path
 
@@ -28,9 +29,19 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from agv_aco.specs import split_specs  # noqa: E402
-from envs.sweep import DEFAULT_PLANNERS, generated_cases, run_sweep, summarize  # noqa: E402
+from agv_aco.stats import Estimate, proportion_ci  # noqa: E402
+from envs.eval.cases import generated_cases  # noqa: E402
+from envs.eval.summary import summarize  # noqa: E402
+from envs.eval.sweep import DEFAULT_PLANNERS, run_sweep  # noqa: E402
 
 DEFAULT_WIDTHS = "0.3,0.4,0.5,0.55,0.6,0.7,0.8,0.9,0.95"
+KEYS = ("success", "clean", "collision_rate")
+#: the row of a planner without a single recorded run at a width (every run failed): n/a everywhere
+NO_RUNS = dict.fromkeys(KEYS, proportion_ci(0, 0))
+
+
+def _pct(e: Estimate) -> str:
+    return "n/a" if e.n == 0 else f"{100 * e.value:.0f}%"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -52,25 +63,27 @@ def main(argv: list[str] | None = None) -> int:
     cases = generated_cases(args.maps, args.size, args.density, args.seed)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    table: dict[float, list[dict]] = {}
+    table: dict[float, dict[str, dict]] = {}
+    failed = 0
     t0 = time.perf_counter()
     for w in widths:
         fp = (round(args.aspect * w, 4), w)
         res = run_sweep(cases, specs, [args.seed], out / f"w{w:g}-a{args.aspect:g}.csv", workers=args.workers,
                         env_kwargs={"footprint": fp}, progress=not args.quiet)
-        table[w] = summarize(res.records, specs)
+        table[w] = {r["planner"]: r for r in summarize(res.records, specs)}
         print(f"width {w:g} m (footprint {fp[0]:g} x {fp[1]:g}): {res.new} new runs, {time.perf_counter() - t0:.0f} s so far")
+        if res.errors:
+            failed += len(res.errors)
+            print(f"width {w:g} m: {len(res.errors)} runs failed (not in the CSV); the first:\n{res.errors[0]}", file=sys.stderr)
     wall = time.perf_counter() - t0
 
     head = "| width m | length m | " + " | ".join(f"`{s}` success / clean / collision rate" for s in specs) + " |"
     lines = [head, "|" + "---:|" * (2 + len(specs))]
     for w in widths:
-        by = {r["planner"]: r for r in table[w]}
         cells = []
         for s in specs:
-            r = by[s]
-            cells.append(f"{100 * r['success'].value:.0f}% / {100 * r['clean'].value:.0f}% / "
-                         f"{100 * r['collision_rate'].value:.0f}%")
+            r = table[w].get(s, NO_RUNS)
+            cells.append(" / ".join(_pct(r[k]) for k in KEYS))
         lines.append(f"| {w:g} | {args.aspect * w:.3g} | " + " | ".join(cells) + " |")
     md = "\n".join(lines)
     w_turn = 1.0 / math.sqrt(1.0 + args.aspect ** 2)
@@ -82,8 +95,8 @@ def main(argv: list[str] | None = None) -> int:
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), sharex=True)
     for s in specs:
-        for ax, key in ((axes[0], "success"), (axes[1], "clean"), (axes[2], "collision_rate")):
-            e = [next(r for r in table[w] if r["planner"] == s)[key] for w in widths]
+        for ax, key in zip(axes, KEYS, strict=True):
+            e = [table[w].get(s, NO_RUNS)[key] for w in widths]
             v = np.array([x.value for x in e]) * 100
             lo = np.array([x.low for x in e]) * 100
             hi = np.array([x.high for x in e]) * 100
@@ -101,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     Path(args.figure).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.figure, dpi=120)
     plt.close(fig)
-    return 0
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":

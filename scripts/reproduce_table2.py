@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import sys
 
-from agv_aco.cli import main
+from envs.cli import main
 
 if __name__ == "__main__":
     sys.exit(main(["reproduce", *sys.argv[1:]]))

@@ -4,7 +4,7 @@ Usage: python scripts/sweep_rho.py [--seeds 30] [--maps 20] [--no-wide] [--out r
 Prints a Markdown table of mean best length, gap to A*, stable iteration per rho on the default map
 and the mean gap over random 20x20 maps; then (unless --no-wide) improved ACO's mean gap per rho on the
 classic MATLAB ACO map (30 seeds) and on the 10 longest scenarios of the MovingAI random-32-32-20,
-room-32-32-4 and arena maps (5 seeds each). The chosen default is agv_aco.planners.aco.DEFAULT_RHO.
+room-32-32-4 and arena maps (5 seeds each). The chosen default is agv_aco.planners.aco.config.DEFAULT_RHO.
 """
 
 from __future__ import annotations
@@ -15,18 +15,20 @@ from pathlib import Path
 
 import numpy as np
 
-from agv_aco import experiments as X
-from agv_aco.maps import default_map, default_task, load_map, read_scenarios
+from agv_aco.experiments.protocols import sweep_rho, warm_up
+from agv_aco.experiments.tables import to_markdown, write_csv
+from agv_aco.maps import default_map, default_task, load_map, random_maps, read_scenarios, scenario_map_path
+from agv_aco.plain import jsonable
 from agv_aco.planners import plan
 
 BENCH = Path(__file__).resolve().parents[1].parent / "shared" / "benchmarks"
+#: the random maps of ``--maps``: 20x20, density 0.3, seeds 1000.. (the seeds the documented numbers used)
+MAPS_SIZE, MAPS_DENSITY, MAPS_SEED = 20, 0.3, 1000
 WIDE_SCEN = ["random-32-32-20-random-1.scen", "room-32-32-4-random-1.scen", "arena.map.scen"]
 
 
 def wide(rhos: list[float], seeds: int) -> list[dict]:
     """Improved ACO's mean gap (%) per rho on the classic ACO map and on MovingAI maps (if present)."""
-    from agv_aco.benchmark import map_for
-
     rows = []
     classic = BENCH / "classic-aco-20x20.map"
     if classic.is_file():
@@ -39,7 +41,7 @@ def wide(rhos: list[float], seeds: int) -> list[dict]:
         scen = BENCH / "movingai" / "scen" / name
         if not scen.is_file():
             continue
-        g = load_map(map_for(scen))
+        g = load_map(scenario_map_path(scen))
         chosen = sorted(read_scenarios(scen), key=lambda r: -r.optimal_length)[:10]
         rows.append({"map": g.name, **{f"rho {r}": float(np.mean(
             [100 * (plan(g, c.start, c.goal, planner="aco-improved", seed=k, rho=r).length / c.optimal_length - 1)
@@ -57,22 +59,22 @@ def main() -> None:
     args = ap.parse_args()
     grid = default_map()
     start, goal = default_task(grid)
-    X.warm_up(grid, start, goal)
-    rows = X.sweep_rho(grid, start, goal, [float(r) for r in args.rhos.split(",")], args.seeds,
-                       maps=X.random_maps(args.maps), progress=True)
+    warm_up(grid, start, goal)
+    rows = sweep_rho(grid, start, goal, [float(r) for r in args.rhos.split(",")], args.seeds,
+                       maps=random_maps(args.maps, MAPS_SIZE, MAPS_DENSITY, seed=MAPS_SEED), progress=True)
     cols = ["planner", "rho", "length_mean", "length_std", "gap_pct", "optimal_runs", "iterations_to_stable_mean",
             "stuck_total_mean", "maps_gap_pct", "maps_stable_mean"]
-    print(X.to_markdown(rows, cols))
+    print(to_markdown(rows, cols))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    X.write_csv(rows, out / "sweep_rho.csv")
-    (out / "sweep_rho.json").write_text(json.dumps(X.jsonable(rows), indent=1))
+    write_csv(rows, out / "sweep_rho.csv")
+    (out / "sweep_rho.json").write_text(json.dumps(jsonable(rows), indent=1))
     if not args.no_wide:
         rhos = [float(r) for r in args.rhos.split(",")]
         wrows = wide(rhos, args.seeds)
         print("\nimproved ACO, mean gap to the optimum (%) per rho on other maps")
-        print(X.to_markdown(wrows))
-        X.write_csv(wrows, out / "sweep_rho_wide.csv")
+        print(to_markdown(wrows))
+        write_csv(wrows, out / "sweep_rho_wide.csv")
 
 
 if __name__ == "__main__":

@@ -14,11 +14,11 @@ import json
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from envs.cli.train import DEFAULT_TIMESTEPS
+from envs.rl.config import OBS_SETTINGS, TrainConfig
+from envs.rl.train import train
 
-from envs.commands.train import DEFAULT_TIMESTEPS  # noqa: E402
-from envs.rl import OBS_SETTINGS, TrainConfig, train  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from agv_aco.grid import GridMap
+from agv_aco.core.grid import GridMap
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = ROOT.parent / "shared" / "benchmarks"

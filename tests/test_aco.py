@@ -8,14 +8,15 @@ from helpers import grid_from
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from agv_aco import pheromone
-from agv_aco.grid import GridMap
-from agv_aco.heuristics import heuristic_matrix
+from agv_aco.core.geometry import line_cells
+from agv_aco.core.grid import GridMap
+from agv_aco.core.metrics import path_length, path_problems
+from agv_aco.core.moves import move_matrix, step_matrix
 from agv_aco.maps import default_map, default_task, random_map
-from agv_aco.metrics import path_length, path_problems
-from agv_aco.moves import move_matrix, step_matrix
 from agv_aco.planners import plan
-from agv_aco.planners.aco import alpha_schedule, stable_iteration
+from agv_aco.planners.aco import pheromone
+from agv_aco.planners.aco.colony import alpha_schedule, stable_iteration
+from agv_aco.planners.aco.heuristics import heuristic_matrix
 
 FAST = {"ants": 6, "iterations": 6}
 PLANNERS = ["aco-basic", "aco-basic-goal", "aco-improved", "aco-improved-literal", "aco-basic+grid", "aco-basic+init"]
@@ -208,12 +209,12 @@ def test_suboptimal_path_on_a_wall():
 
 
 def test_line_cells():
-    assert pheromone.line_cells((0, 0), (0, 3)) == [(0, 0), (0, 1), (0, 2), (0, 3)]
-    assert pheromone.line_cells((0, 0), (2, 2)) == [(0, 0), (1, 1), (2, 2)]
-    cells = pheromone.line_cells((0, 0), (1, 4))
+    assert line_cells((0, 0), (0, 3)) == [(0, 0), (0, 1), (0, 2), (0, 3)]
+    assert line_cells((0, 0), (2, 2)) == [(0, 0), (1, 1), (2, 2)]
+    cells = line_cells((0, 0), (1, 4))
     assert cells[0] == (0, 0) and cells[-1] == (1, 4) and len(cells) == 5
     assert all(max(abs(a[0] - b[0]), abs(a[1] - b[1])) == 1 for a, b in zip(cells, cells[1:], strict=False))
-    assert pheromone.line_cells((2, 2), (2, 2)) == [(2, 2)]
+    assert line_cells((2, 2), (2, 2)) == [(2, 2)]
     grid = grid_from(["...", ".#.", "..."])
     assert pheromone.line_is_clear(grid, (0, 0), (0, 2)) and not pheromone.line_is_clear(grid, (1, 0), (1, 2))
 

@@ -5,7 +5,7 @@ import pytest
 from helpers import grid_from
 
 from agv_aco import default_map, is_valid_path, plan
-from agv_aco.benchmark import run_scenarios
+from agv_aco.experiments.movingai import run_scenarios
 
 
 def test_astar_and_dijkstra_on_default_map():

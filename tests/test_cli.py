@@ -53,6 +53,6 @@ def test_help_and_planners(capsys):
 
 
 def test_module_entry_point_runs():
-    out = subprocess.run([sys.executable, "-m", "agv_aco", "plan", "default", "--json"], capture_output=True, text=True,
+    out = subprocess.run([sys.executable, "-m", "envs.cli", "plan", "default", "--json"], capture_output=True, text=True,
                          check=True, cwd=ROOT)
     assert json.loads(out.stdout)["success"]

@@ -184,12 +184,12 @@ def test_reward_progress_is_positive_when_driving_along_the_path() -> None:
 
 @pytest.mark.parametrize(("kwargs", "match"), [
     ({"n_rays": 0}, "n_rays"), ({"ray_range": -1.0}, "ray_range"), ({"footprint": (0.6,)}, "footprint"),
-    ({"footprint": (0.0, 0.4)}, "footprint length"), ({"max_speed": 0}, "max_speed"), ({"frame_skip": 0}, "frame_skip"),
+    ({"footprint": (0.0, 0.4)}, "footprint\\[0\\]"), ({"max_speed": 0}, "max_speed"), ({"frame_skip": 0}, "frame_skip"),
     ({"physics_dt": 0.0}, "physics_dt"), ({"max_speed": 10.0, "physics_dt": 0.05}, "tunnel"),
     ({"obs_mode": "image"}, "obs_mode"), ({"planner": "nope"}, "planner"), ({"reward_weights": {"speed": 1}}, "reward_weights"),
     ({"start": (0, 5)}, "start"), ({"goal": (50, 50)}, "goal"), ({"map": {"density": 1.5}}, "density"),
     ({"map": 3}, "map"), ({"render_mode": "ascii"}, "render_mode"), ({"time_limit": 0}, "time_limit"),
-    ({"mass": float("nan")}, "mass"), ({"init_noise": (0.1, 4.0)}, "init_noise heading"),
+    ({"mass": float("nan")}, "mass"), ({"init_noise": (0.1, 4.0)}, "init_noise\\[1\\]"),
     ({"waypoints": [(0, 0), (0, 5)]}, "waypoints\\[1\\]"), ({"n_waypoints": 0}, "n_waypoints"),
 ])
 def test_bad_arguments_raise_naming_the_parameter(kwargs: dict, match: str) -> None:
@@ -198,7 +198,7 @@ def test_bad_arguments_raise_naming_the_parameter(kwargs: dict, match: str) -> N
 
 
 def test_unknown_argument_is_a_type_error() -> None:
-    with pytest.raises(TypeError, match="colour"):
+    with pytest.raises(ValueError, match="colour"):
         AGVGridEnv(colour="red")
     assert set(default_config()) >= {"map", "planner", "footprint", "n_rays", "frame_skip", "reward_weights"}
 

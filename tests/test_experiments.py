@@ -7,9 +7,11 @@ import json
 import numpy as np
 import pytest
 
-from agv_aco import experiments as X
-from agv_aco.cli import main
-from agv_aco.maps import default_map, default_task
+from agv_aco.experiments import protocols
+from agv_aco.experiments.tables import to_markdown, write_csv
+from agv_aco.maps import default_map, default_task, random_maps
+from agv_aco.plain import jsonable
+from envs.cli import main
 
 FAST = {"ants": 20, "iterations": 5}
 
@@ -22,9 +24,9 @@ def task():
 
 def test_table2_rows(task):
     grid, s, e = task
-    t = X.table2(grid, s, e, seeds=3, extra=["aco-basic-goal"], **FAST)
+    t = protocols.table2(grid, s, e, seeds=3, extra=["aco-basic-goal"], **FAST)
     keys = [r["key"] for r in t.rows]
-    assert keys[:5] == list(X.PAPER_TABLE2)
+    assert keys[:5] == list(protocols.PAPER_TABLE2)
     length = t.rows[0]
     assert length["paper_basic"] == 35.1 and length["paper_improved"] == 33.6
     assert length["paper_ratio"] == pytest.approx(33.6 / 35.1)
@@ -39,8 +41,8 @@ def test_table2_rows(task):
 
 def test_ablation_and_summary(task):
     grid, s, e = task
-    variants = {k: X.ABLATION[k] for k in ("basic", "+ dynamic alpha (eq. 12)", "all (improved, repaired eq. 10)")}
-    rows = X.ablation(grid, s, e, seeds=2, variants=variants, **FAST)
+    variants = {k: protocols.ABLATION[k] for k in ("basic", "+ dynamic alpha (eq. 12)", "all (improved, repaired eq. 10)")}
+    rows = protocols.ablation(grid, s, e, seeds=2, variants=variants, **FAST)
     assert [r["variant"] for r in rows] == list(variants)
     assert rows[0]["corner_cutting"] is True and rows[2]["corner_cutting"] is False
     for r in rows:
@@ -48,30 +50,30 @@ def test_ablation_and_summary(task):
 
 
 def test_multi_map_and_aggregate():
-    maps = X.random_maps(2, size=8)
-    rows = X.multi_map(maps, seeds=2, **FAST)
+    maps = random_maps(2, 8, 0.3, seed=1000)
+    rows = protocols.multi_map(maps, seeds=2, **FAST)
     assert len(rows) == 4 and {r["planner"] for r in rows} == {"aco-basic", "aco-improved"}
-    agg = X.aggregate(rows)
+    agg = protocols.aggregate(rows)
     assert [a["planner"] for a in agg] == ["aco-basic", "aco-improved"] and agg[0]["maps"] == 2
-    assert X.random_maps(2, size=8)[1].occupancy.tolist() == maps[1].occupancy.tolist()
-    ratios = X.paired_ratios(rows, "aco-basic", "aco-improved")
+    assert random_maps(2, 8, 0.3, seed=1000)[1].occupancy.tolist() == maps[1].occupancy.tolist()
+    ratios = protocols.paired_ratios(rows, "aco-basic", "aco-improved")
     assert [r["indicator"] for r in ratios][0] == "path length" and ratios[0]["maps"] == 2
     assert ratios[2]["paper_ratio"] == pytest.approx(9 / 16)
 
 
 def test_sweep_rho(task):
     grid, s, e = task
-    rows = X.sweep_rho(grid, s, e, rhos=(0.1, 0.5), seeds=2, planners=("aco-improved",), **FAST)
+    rows = protocols.sweep_rho(grid, s, e, rhos=(0.1, 0.5), seeds=2, planners=("aco-improved",), **FAST)
     assert [r["rho"] for r in rows] == [0.1, 0.5]
 
 
 def test_tables_to_text(tmp_path):
     rows = [{"a": 1, "b": 0.5, "c": float("nan")}, {"a": 2, "b": np.float64(1.25), "c": (1, 2)}]
-    md = X.to_markdown(rows)
+    md = to_markdown(rows)
     assert md.splitlines()[0] == "| a | b | c |" and "0.500" in md
-    X.write_csv(rows, tmp_path / "t.csv")
+    write_csv(rows, tmp_path / "t.csv")
     assert (tmp_path / "t.csv").read_text().splitlines()[0] == "a,b,c"
-    assert json.loads(json.dumps(X.jsonable(rows)))[0]["c"] is None
+    assert json.loads(json.dumps(jsonable(rows)))[0]["c"] is None
 
 
 def test_reproduce_cli_end_to_end(tmp_path, capsys):

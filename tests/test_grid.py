@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from agv_aco.grid import DIAGONAL, DIRECTION_OFFSETS, GridMap, direction_label
+from agv_aco.core.grid import DIAGONAL, DIRECTION_OFFSETS, GridMap, direction_label
 
 
 def test_serial_numbering_matches_eq1_on_square_map():

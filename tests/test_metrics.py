@@ -3,7 +3,7 @@ import math
 import pytest
 from helpers import grid_from
 
-from agv_aco.metrics import count_turns, is_valid_path, path_clearance, path_length, path_problems
+from agv_aco.core.metrics import count_turns, is_valid_path, path_clearance, path_length, path_problems
 
 
 def test_length_and_turns():

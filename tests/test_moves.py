@@ -1,8 +1,8 @@
 import numpy as np
 from helpers import grid_from
 
-from agv_aco.grid import SQRT2
-from agv_aco.moves import allowed_labels, count_removed, move_matrix, step_matrix
+from agv_aco.core.grid import SQRT2
+from agv_aco.core.moves import allowed_labels, count_removed, move_matrix, step_matrix
 from agv_aco.planners import plan
 
 
@@ -25,7 +25,7 @@ def test_step_matrix_eq11_lengths_and_forbidden_grid():
 
 def test_cell_size_scales_steps():
     g = grid_from(["..", ".."]).with_occupancy(np.zeros((2, 2), bool))
-    from agv_aco.grid import GridMap
+    from agv_aco.core.grid import GridMap
 
     g2 = GridMap(g.occupancy, cell_size=0.5)
     d = step_matrix(g2)

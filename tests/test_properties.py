@@ -7,8 +7,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from agv_aco import GridMap, is_valid_path, plan
-from agv_aco.metrics import path_problems
-from agv_aco.moves import move_matrix
+from agv_aco.core.metrics import path_problems
+from agv_aco.core.moves import move_matrix
 
 
 @st.composite
@@ -74,7 +74,7 @@ def test_corner_cutting_is_never_longer(task):
 @given(map_and_task(max_side=10))
 def test_fixpoint_is_a_fixpoint(task):
     """One more pass of the rule over the fixpoint graph removes nothing."""
-    from agv_aco.moves import _prune_dead_corners, neighbour_table
+    from agv_aco.core.moves import _prune_dead_corners, neighbour_table
 
     grid, _, goal = task
     fix = move_matrix(grid, dead_corners="fixpoint", goal=grid.index(goal))

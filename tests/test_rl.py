@@ -13,22 +13,26 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("stable_baselines3")
-
-from envs.rl import (  # noqa: E402
+import envs.eval.rollout as rollout_module
+from agv_aco.maps import random_maps
+from envs.eval import summary, sweep
+from envs.eval.cases import generated_cases
+from envs.rl import (
     LOG_COLUMNS,
     TEST_SEED_BASE,
     VAL_SEED_BASE,
     RandomMaps,
     TrainConfig,
     build_model,
-    eval_maps,
+    episode_summary,
     evaluate_driver,
     load_driver,
     make_train_env,
-    summarise,
+    register_driver_kinds,
     train,
 )
+
+register_driver_kinds()
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -72,9 +76,10 @@ def test_load_and_evaluate_on_held_out_maps(models, obs):
     driver = load_driver(models[obs])
     assert driver.needs_plan == (obs == "waypoints")
     assert "planner" not in driver.env_kwargs and "time_limit" not in driver.env_kwargs
-    recs = evaluate_driver(driver, eval_maps(2, size=6, density=0.2), time_limit=5.0)
-    assert len(recs) == 2 and {r["map_seed"] for r in recs} == {TEST_SEED_BASE, TEST_SEED_BASE + 1}
-    s = summarise(recs)
+    maps = random_maps(2, 6, 0.2, TEST_SEED_BASE)
+    recs = evaluate_driver(driver, maps, time_limit=5.0)
+    assert len(recs) == 2 and [r.map_id for r in recs] == [g.name for g in maps] and all(r.driven for r in recs)
+    s = episode_summary(recs)
     assert s["episodes"] == 2 and 0.0 <= s["success_rate"] <= 1.0 and s["collisions"] >= 0
     a = driver.act(np.zeros(driver.scale.shape, np.float32))
     assert a.shape == (2,) and np.all(np.abs(a) <= 1.0)
@@ -84,10 +89,9 @@ def test_load_and_evaluate_on_held_out_maps(models, obs):
 
 @pytest.mark.parametrize("obs", ["waypoints", "goal"])
 def test_evaluate_through_rollout_and_sweep(models, obs, tmp_path):
-    rollout = pytest.importorskip("envs.rollout")
-    sweep = pytest.importorskip("envs.sweep")
+    rollout = rollout_module
     spec = f"ppo:{models[obs]}"
-    grid = eval_maps(1, size=6, density=0.2)[0][1]
+    grid = random_maps(1, 6, 0.2, TEST_SEED_BASE)[0]
     rec = rollout.rollout(grid, (0, 0), (5, 5), spec, seed=0, env_kwargs={"time_limit": 5.0})
     assert rec.driven and rec.planner == spec and rec.collisions >= 0 and math.isfinite(rec.min_clearance)
     assert rec.plan_success
@@ -97,12 +101,12 @@ def test_evaluate_through_rollout_and_sweep(models, obs, tmp_path):
     else:
         with pytest.raises(ValueError, match="goal-only"):
             rollout.rollout(grid, (0, 0), (5, 5), f"{spec}:planner=astar", seed=0)
-    cases = sweep.generated_cases(2, size=6, density=0.2, seed=TEST_SEED_BASE)
+    cases = generated_cases(2, size=6, density=0.2, seed=TEST_SEED_BASE)
     res = sweep.run_sweep(cases, ["astar", spec], [0], tmp_path / "runs.csv", workers=1, progress=False,
                           env_kwargs={"time_limit": 5.0})
     assert not res.errors and res.new == 4
     assert {r.planner for r in res.records} == {"astar", spec}
-    rows = {r["planner"]: r for r in sweep.summarize(res.records)}
+    rows = {r["planner"]: r for r in summary.summarize(res.records)}
     assert rows[spec]["runs"] == 2 and rows[spec]["maps"] == 2
 
 
@@ -149,7 +153,7 @@ def test_training_maps_come_from_the_training_seed_range():
         drawn.add(wrapper.map_seed)
         assert 6 <= env.unwrapped.grid.height <= 8
     assert all(0 <= s < VAL_SEED_BASE for s in drawn)
-    assert {s for s, _ in eval_maps(3, 6)}.isdisjoint(drawn)
+    assert all(s < TEST_SEED_BASE for s in drawn)
 
 
 @pytest.mark.parametrize("kw, match", [
@@ -174,7 +178,7 @@ def test_bad_paths(tmp_path, models):
     lone.write_bytes(models["goal"].read_bytes())
     with pytest.raises(FileNotFoundError, match="no config"):
         load_driver(lone)
-    with pytest.raises(ValueError, match="unknown"):
+    with pytest.raises(ValueError, match="has no option 'temperature'"):
         load_driver(models["goal"], {"temperature": 2})
 
 

@@ -1,4 +1,4 @@
-"""envs.rollout: the harness detects collisions, does not invent them, records plans, and runs driver kinds."""
+"""envs.eval.rollout: the harness detects collisions, does not invent them, records plans, and runs driver kinds."""
 
 from __future__ import annotations
 
@@ -9,8 +9,10 @@ import pytest
 from helpers import ROOT, grid_from
 
 from agv_aco import default_map, load_map
-from envs.rollout import COLUMNS, parse_eval_spec, record_from_row, register_driver_kind, rollout
-from envs.sweep import _cell_text
+from agv_aco.plain import csv_text
+from envs.eval.drivers import register_driver_kind
+from envs.eval.rollout import COLUMNS, record_from_row, rollout
+from envs.eval.specs import parse_eval_spec
 from envs.tracking import PurePursuit
 
 CORRIDOR = ROOT / "maps" / "corridor-5x30.map"
@@ -128,7 +130,7 @@ register_driver_kind("dummy-straight", straight_factory)
 def test_driver_kind_spec_parsing():
     es = parse_eval_spec("dummy-pursuit:models/a:b.zip:planner=aco-improved:speed=0.5")
     assert es.kind == "driver" and es.name == "dummy-pursuit" and es.arg == "models/a:b.zip"
-    assert es.options == {"planner": "aco-improved", "speed": 0.5}
+    assert es.options == {"planner": "aco-improved", "speed": "0.5"}  # text: the driver types its own options
     assert parse_eval_spec("astar:corner_cutting=true").options == {"corner_cutting": True}
 
 
@@ -155,7 +157,7 @@ def test_record_row_round_trip():
     rec = rollout(load_map(CORRIDOR), (2, 0), (2, 29), "astar", seed=5, map_id="c")
     row = rec.to_row()
     assert list(row) == COLUMNS
-    back = record_from_row({k: _cell_text(v) for k, v in row.items()})
+    back = record_from_row({k: csv_text(v) for k, v in row.items()})
     for k in COLUMNS:
         a, b = getattr(rec, k), getattr(back, k)
         assert (isinstance(a, float) and math.isnan(a) and math.isnan(b)) or a == pytest.approx(b), k

@@ -1,4 +1,4 @@
-"""envs.sweep: map cases, CSV rows, resume after an interruption (no row lost, none repeated), the summary."""
+"""envs.eval (cases, store, sweep, summary): map cases, CSV rows, resume (no row lost, none repeated), the summary."""
 
 from __future__ import annotations
 
@@ -14,18 +14,11 @@ from helpers import ROOT
 
 from agv_aco import load_map
 from agv_aco.stats import proportion_ci
-from envs.rollout import COLUMNS, RolloutRecord
-from envs.sweep import (
-    corner_task,
-    file_cases,
-    generated_cases,
-    random_task,
-    read_records,
-    record_key,
-    run_sweep,
-    summarize,
-    summary_markdown,
-)
+from envs.eval.cases import corner_task, file_cases, generated_cases, random_task
+from envs.eval.rollout import COLUMNS, RolloutRecord
+from envs.eval.store import read_records, record_key
+from envs.eval.summary import summarize, summary_markdown
+from envs.eval.sweep import run_sweep
 
 REQUIRED = ["map_id", "planner", "seed", "success", "collisions", "min_clearance", "planned_length", "driven_length",
             "turns", "time_to_goal_s", "plan_time_s"]
@@ -155,8 +148,7 @@ def forward_factory(arg, options):
 
 
 def test_driver_kinds_reach_worker_processes(tmp_path):
-    from envs.rollout import register_driver_kind
-    from envs.sweep import file_cases
+    from envs.eval.drivers import register_driver_kind
 
     register_driver_kind("test-forward", forward_factory)
     cases = file_cases([ROOT / "maps" / "corridor-5x30.map"], start=(2, 0), goal=(2, 29))

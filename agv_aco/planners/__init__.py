@@ -1,22 +1,33 @@
 """Planners behind one interface; importing this package registers the built-in ones."""
 
-from agv_aco.planners.astar import astar, dijkstra
-from agv_aco.planners.base import make_result, plan, planner_info, planner_names, register_planner
+import dataclasses
 
-register_planner("astar", astar, description="A* with the octile heuristic (the optimal reference)")
-register_planner("dijkstra", dijkstra, description="Dijkstra's algorithm (cross-check of A*)")
+from agv_aco.planners.aco.colony import run_aco
+from agv_aco.planners.aco.config import ABLATION_VARIANTS, BASIC, IMPROVED, AcoConfig
+from agv_aco.planners.astar import SearchConfig, astar, dijkstra
+from agv_aco.planners.registry import (
+    PlannerInfo,
+    parse_planner_spec,
+    plan,
+    planner_info,
+    planner_names,
+    register_planner,
+)
+from agv_aco.planners.result import PlanResult, make_result
 
-from agv_aco.planners.aco import ABLATION_VARIANTS, aco_basic, aco_improved  # noqa: E402
-
-register_planner("aco-basic", aco_basic, seeded=True,
+register_planner("astar", astar, SearchConfig(), description="A* with the octile heuristic (the optimal reference)")
+register_planner("dijkstra", dijkstra, SearchConfig(), description="Dijkstra's algorithm (cross-check of A*)")
+register_planner("aco-basic", run_aco, BASIC, seeded=True,
                  description="basic ACO (eqs. 2-5): eta = 1/d_ij, corner cutting, no improvements")
-register_planner("aco-basic-goal", aco_basic, seeded=True, heuristic="goal",
+register_planner("aco-basic-goal", run_aco, dataclasses.replace(BASIC, heuristic="goal"), seeded=True,
                  description="basic ACO with eta = 1/(distance to goal), as in many public MATLAB codes")
-register_planner("aco-improved", aco_improved, seeded=True,
+register_planner("aco-improved", run_aco, IMPROVED, seeded=True,
                  description="improved ACO: eq. 6 init, repaired eq. 10, eq. 12 alpha, forbidden grid + dead corners")
-register_planner("aco-improved-literal", aco_improved, seeded=True, heuristic="literal",
+register_planner("aco-improved-literal", run_aco, dataclasses.replace(IMPROVED, heuristic="literal"), seeded=True,
                  description="improved ACO with eq. 10 read literally (guards (a), (c))")
-for _name, _fixed in ABLATION_VARIANTS.items():
-    register_planner(_name, aco_basic, seeded=True, description=f"ablation: basic ACO with {_fixed}", **_fixed)
+for _name, _changes in ABLATION_VARIANTS.items():
+    register_planner(_name, run_aco, dataclasses.replace(BASIC, **_changes), seeded=True,
+                     description=f"ablation: basic ACO with {_changes}")
 
-__all__ = ["astar", "dijkstra", "make_result", "plan", "planner_info", "planner_names", "register_planner"]
+__all__ = ["AcoConfig", "PlanResult", "PlannerInfo", "SearchConfig", "astar", "dijkstra", "make_result",
+           "parse_planner_spec", "plan", "planner_info", "planner_names", "register_planner"]

@@ -8,16 +8,29 @@ A* returns an optimal path under any rule set expressed as a move matrix.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
+from typing import Any
 
 import numba
 import numpy as np
 
-from agv_aco.grid import DIRECTION_OFFSETS, SQRT2, GridMap
-from agv_aco.moves import DEAD_CORNER_MODES, move_matrix
-from agv_aco.planners.base import make_result
+from agv_aco.core.grid import DIRECTION_COLS as _DC
+from agv_aco.core.grid import DIRECTION_ROWS as _DR
+from agv_aco.core.grid import SQRT2, Cell, GridMap
+from agv_aco.core.moves import DEAD_CORNER_MODES, move_matrix
+from agv_aco.planners.result import PlanResult, make_result
+from agv_aco.validate import Bool, Choice, check_fields, option
 
-_DR = DIRECTION_OFFSETS[:, 0].copy()
-_DC = DIRECTION_OFFSETS[:, 1].copy()
+
+@dataclass(frozen=True)
+class SearchConfig:
+    """The options of A* and Dijkstra: the move rules they search under."""
+
+    corner_cutting: bool = option(False, Bool(), "allow diagonal steps past an obstacle corner (the unsafe rule)")
+    dead_corners: str = option("none", Choice(*DEAD_CORNER_MODES), "dead-corner pruning: none, single, fixpoint")
+
+    def __post_init__(self) -> None:
+        check_fields(self)
 
 
 @numba.njit(cache=True, inline="always")
@@ -139,18 +152,17 @@ def _search(mask, steps, width, start, goal, weight, cell_size):
 
 def _move_mask(grid: GridMap, d: np.ndarray, key: tuple) -> tuple[np.ndarray, np.ndarray]:
     """The allowed moves of D as one bit per direction, and the length of a step in each direction."""
-    cache_key = ("astar-mask", *key)
-    if cache_key not in grid._cache:
+
+    def make() -> tuple[np.ndarray, np.ndarray]:
         bits = (np.isfinite(d).astype(np.uint8) << np.arange(8, dtype=np.uint8)).sum(axis=1).astype(np.uint8)
         steps = np.where(np.arange(8) % 2 == 0, SQRT2, 1.0) * grid.cell_size
-        grid._cache[cache_key] = (bits, steps)
-    return grid._cache[cache_key]
+        return bits, steps
+
+    return grid.cached(("astar-mask", *key), make)
 
 
-def _run(grid: GridMap, start: tuple[int, int], goal: tuple[int, int], weight: float,
-         corner_cutting: bool, dead_corners: str):
-    if dead_corners not in DEAD_CORNER_MODES:
-        raise ValueError(f"dead_corners must be one of {DEAD_CORNER_MODES}, got {dead_corners!r}")
+def _run(grid: GridMap, start: Cell, goal: Cell, weight: float, config: SearchConfig) -> PlanResult:
+    corner_cutting, dead_corners = config.corner_cutting, config.dead_corners
     t0 = time.perf_counter()
     s, e = grid.index(start), grid.index(goal)
     d = move_matrix(grid, bool(corner_cutting), dead_corners, e)
@@ -168,14 +180,11 @@ def _run(grid: GridMap, start: tuple[int, int], goal: tuple[int, int], weight: f
     return res
 
 
-def astar(grid: GridMap, start, goal, *, corner_cutting: bool = False, dead_corners: str = "none"):
-    """Optimal path by A* with the octile heuristic under the given move rules."""
-    return _run(grid, start, goal, 1.0, corner_cutting, dead_corners)
+def astar(grid: GridMap, start: Cell, goal: Cell, config: SearchConfig = SearchConfig(), seed: Any = None) -> PlanResult:
+    """Optimal path by A* with the octile heuristic under the config's move rules (``seed`` is unused)."""
+    return _run(grid, start, goal, 1.0, config)
 
 
-def dijkstra(grid: GridMap, start, goal, *, corner_cutting: bool = False, dead_corners: str = "none"):
-    """Optimal path by Dijkstra (A* with a zero heuristic); a cross-check of A*."""
-    return _run(grid, start, goal, 0.0, corner_cutting, dead_corners)
-
-
-__all__ = ["astar", "dijkstra", "DIRECTION_OFFSETS"]
+def dijkstra(grid: GridMap, start: Cell, goal: Cell, config: SearchConfig = SearchConfig(), seed: Any = None) -> PlanResult:
+    """Optimal path by Dijkstra (A* with a zero heuristic); a cross-check of A* (``seed`` is unused)."""
+    return _run(grid, start, goal, 0.0, config)

@@ -1,5 +1,0 @@
-import sys
-
-from agv_aco.cli import main
-
-sys.exit(main())

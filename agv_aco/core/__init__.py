@@ -1,0 +1,1 @@
+"""The grid world of the paper: the map, the move rules, connectivity, geometry and path metrics."""

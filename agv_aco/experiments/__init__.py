@@ -1,0 +1,1 @@
+"""Experiments: the paper's protocols (Table 2, ablation, many maps, rho), MovingAI runs, and their tables."""

@@ -1,0 +1,143 @@
+"""The ant colony run: basic ACO (eqs. 2-5) and the improved ACO of the paper, each improvement a config field.
+
+One function, :func:`run_aco`, runs every variant; the planners ``aco-basic``, ``aco-improved`` and
+the ablation variants differ only in their :class:`~agv_aco.planners.aco.config.AcoConfig` (see
+:mod:`agv_aco.planners.aco.config`). The improvements:
+
+1. ``init_pheromone=True``: eq. 6's differentiated initial pheromone around the sub-optimal path
+   (falls back to the clear-line form when the procedure fails; ``stats["init_fallback"]``).
+2. ``heuristic="repaired"`` (or ``"literal"``): eq. 10 instead of eq. 2's 1/d_ij.
+3. ``dynamic_alpha=True``: eq. 12, alpha = NC_max / (NC_max - NC + 1) capped at ``alpha_max``.
+4. ``corner_cutting=False`` (the forbidden grid) and ``dead_corners="single"`` (direction labels, the paper's one extra layer).
+
+plus the MAX-MIN bounds ``tau_min``/``tau_max`` (None = unbounded). ``backtrack=True`` (not in the
+paper, off by default) lets a stuck ant step back instead of dying, for maze-like maps. The basic ACO cuts corners
+(``corner_cutting=True``): the forbidden grid is one of the paper's improvements. Every returned path
+is checked against the move matrix it was planned under; ``stats["corner_cutting"]`` and
+``stats["dead_corners"]`` record the rules.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict
+from typing import Any
+
+import numpy as np
+
+from agv_aco.core.connectivity import reachable
+from agv_aco.core.grid import Cell, GridMap
+from agv_aco.core.metrics import path_problems
+from agv_aco.core.moves import move_matrix, neighbour_table
+from agv_aco.planners.aco.config import BASIC, AcoConfig
+from agv_aco.planners.aco.heuristics import GOAL_AWARE, heuristic_matrix
+from agv_aco.planners.aco.kernels import run_iteration, seed_rng
+from agv_aco.planners.aco.pheromone import initial_pheromone
+from agv_aco.planners.result import PlanResult, make_result
+
+
+def alpha_schedule(iterations: int, alpha_max: float) -> np.ndarray:
+    """Eq. 12 for NC = 1..NC_max: NC_max / (NC_max - NC + 1), capped at alpha_max."""
+    nc = np.arange(1, iterations + 1)
+    return np.minimum(iterations / (iterations - nc + 1.0), alpha_max)
+
+
+def stable_iteration(best_so_far: np.ndarray) -> int:
+    """First iteration (1-based) at which the best-so-far length reaches its final value (0 if never finite)."""
+    final = best_so_far[-1]
+    if not np.isfinite(final):
+        return 0
+    return int(np.argmax(best_so_far <= final + 1e-9)) + 1
+
+
+def run_aco(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig = BASIC, seed: Any = None,
+            name: str = "aco") -> PlanResult:
+    """Run the ant colony under ``config``; the result carries per-iteration history and stats."""
+    t0 = time.perf_counter()
+    c = config
+    rng = np.random.default_rng(seed)
+    kernel_seed = int(rng.integers(0, 2**31 - 1))
+    s, e = grid.index(start), grid.index(goal)
+    d = move_matrix(grid, bool(c.corner_cutting), c.dead_corners, e)
+    nb = neighbour_table(grid)
+    n = grid.n_cells
+    stats: dict[str, Any] = {
+        "corner_cutting": bool(c.corner_cutting), "dead_corners": c.dead_corners, "heuristic": c.heuristic,
+        "seed": seed if seed is None or isinstance(seed, (int, np.integer)) else str(seed), "rng_seed": kernel_seed,
+        "config": asdict(c),
+    }
+    if not reachable(d, nb, s, e):
+        stats.update(time_s=time.perf_counter() - t0, run_time_s=time.perf_counter() - t0, iterations_to_stable=0,
+                     time_to_stable_s=float("nan"), stuck_total=0, init_fallback=False)
+        rules = "corner cutting" if c.corner_cutting else "the forbidden grid"
+        return make_result(grid, name, [], stats,
+                           reason=f"goal {tuple(goal)} is unreachable from start {tuple(start)} under {rules}")
+    eta = heuristic_matrix(grid, d, start, goal, c.heuristic, c.omega, c.lam)
+    etab = np.ascontiguousarray(eta ** c.beta) if c.beta != 1.0 else np.ascontiguousarray(eta)
+    if c.init_pheromone:
+        tau, info = initial_pheromone(grid, d, start, goal, c.sigma)
+        stats.update(info)
+    else:
+        tau = np.where(np.isfinite(d), c.tau0, 0.0)
+        stats.update(init_mode="uniform", init_fallback=False)
+    bounded = c.tau_min is not None
+    tmin = float(c.tau_min) if bounded else 0.0
+    tmax = float(c.tau_max) if bounded else np.inf
+    if bounded:
+        tau = np.clip(tau, tmin, tmax)
+    tau = np.ascontiguousarray(tau, dtype=np.float64)
+    alphas = alpha_schedule(c.iterations, c.alpha_max) if c.dynamic_alpha else np.full(c.iterations, float(c.alpha))
+    greedy = c.heuristic in GOAL_AWARE
+    n_it = c.iterations
+    wcache = np.zeros((n, 8))
+    wstamp = np.zeros(n, dtype=np.int64)
+    visit = np.zeros(n, dtype=np.int64)
+    paths = np.zeros((c.ants, n), dtype=np.int32)
+    dirs = np.zeros((c.ants, n), dtype=np.int8)
+    plen = np.zeros(c.ants, dtype=np.int64)
+    lengths = np.zeros(c.ants)
+    arrived = np.zeros(c.ants, dtype=np.bool_)
+    hist = {
+        "best_so_far": np.full(n_it, np.inf), "iteration_best": np.full(n_it, np.inf),
+        "mean_length": np.full(n_it, np.nan), "arrivals": np.zeros(n_it, dtype=np.int64),
+        "stuck": np.zeros(n_it, dtype=np.int64), "backtracks": np.zeros(n_it, dtype=np.int64),
+        "alpha": alphas.copy(), "elapsed_s": np.zeros(n_it),
+    }
+    best_len, best_path = np.inf, None
+    seed_rng(kernel_seed)
+    t_setup = time.perf_counter()
+    for it in range(n_it):
+        arr, stuck, b_ant, b_len, sum_len, backs = run_iteration(
+            tau, etab, d, nb, s, e, c.ants, float(alphas[it]), greedy, float(c.rho), float(c.q), bounded, tmin, tmax,
+            wcache, wstamp, it + 1, visit, it * c.ants, paths, dirs, plen, lengths, arrived, bool(c.backtrack))
+        hist["backtracks"][it] = backs
+        if arr > 0:
+            hist["iteration_best"][it] = b_len
+            hist["mean_length"][it] = sum_len / arr
+            if b_len < best_len - 1e-12:
+                best_len = b_len
+                best_path = paths[b_ant, : plen[b_ant]].copy()
+        hist["arrivals"][it] = arr
+        hist["stuck"][it] = stuck
+        hist["best_so_far"][it] = best_len
+        hist["elapsed_s"][it] = time.perf_counter() - t0
+    t_end = time.perf_counter()
+    stable = stable_iteration(hist["best_so_far"])
+    stats.update(
+        time_s=t_end - t0, run_time_s=t_end - t0, setup_time_s=t_setup - t0,
+        iterations_to_stable=stable,
+        time_to_stable_s=float(hist["elapsed_s"][stable - 1]) if stable else float("nan"),
+        stuck_total=int(hist["stuck"].sum()), backtracks_total=int(hist["backtracks"].sum()),
+        arrivals_total=int(hist["arrivals"].sum()),
+        ants=c.ants, iterations=n_it,
+    )
+    if best_path is None:
+        return make_result(grid, name, [], stats, history=hist,
+                           reason=f"no ant reached the goal in {n_it} iterations of {c.ants} ants "
+                                  f"({stats['stuck_total']} got stuck)")
+    cells = [grid.cell(int(i)) for i in best_path]
+    problems = path_problems(grid, cells, bool(c.corner_cutting), moves=d)
+    if problems:  # a bug, never expected: the kernels only take allowed moves
+        raise RuntimeError(f"ACO produced an invalid path: {problems[0]}")
+    res = make_result(grid, name, cells, stats, history=hist)
+    return res

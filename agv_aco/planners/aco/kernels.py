@@ -1,0 +1,142 @@
+"""Numba kernels of the ant colony planners: one call runs a whole iteration (all ants, all steps, update).
+
+All randomness comes from numba's own generator, seeded once per run by :func:`seed_rng` from the
+planner's ``numpy.random.Generator(seed)``; the kernels are single-threaded, so a seed replays a run
+exactly. Edges are directed and stored as ``(cell, direction index)`` like the move matrix ``D``.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True)
+def seed_rng(seed: int) -> None:
+    """Seed numba's generator (used by :func:`run_iteration`)."""
+    np.random.seed(seed)
+
+
+@numba.njit(cache=True)
+def run_iteration(tau, etab, d, nb, start, goal, ants, alpha, goal_greedy, rho, q, bounded, tau_min, tau_max,
+                  wcache, wstamp, iter_id, visit, visit_base, paths, dirs, plen, lengths, arrived, backtrack):
+    """Let ``ants`` ants walk start -> goal (roulette over tau^alpha * eta^beta, tabu list), then update tau.
+
+    Returns ``(arrivals, stuck, best_ant, best_length, sum_length, backtracks)``. An ant with no
+    allowed, unvisited neighbour is stuck: it is counted and deposits nothing; with ``backtrack`` it
+    instead steps back one cell (the dead cell stays in its tabu list) and only gets stuck back at
+    the start. ``etab`` holds eta^beta per
+    edge; with ``goal_greedy`` an ant next to the goal steps onto it (guard (a) of eq. 10). When every
+    candidate's weight is 0 (the literal eq. 10 can do that) the ant picks uniformly among them.
+    The update is eqs. 3-5 (evaporation of every edge, Q/L_k on each arrived ant's edges), then
+    clipping to [tau_min, tau_max] when ``bounded`` (MAX-MIN).
+    """
+    w = np.empty(8)
+    arrivals = 0
+    stuck = 0
+    best_ant = -1
+    best_len = np.inf
+    sum_len = 0.0
+    backtracks = 0
+    for a in range(ants):
+        mark = visit_base + a + 1
+        cur = start
+        visit[cur] = mark
+        paths[a, 0] = cur
+        steps = 1
+        length = 0.0
+        ok = False
+        while True:
+            if cur == goal:
+                ok = True
+                break
+            if wstamp[cur] != iter_id:
+                for k in range(8):
+                    if d[cur, k] < np.inf:
+                        if alpha == 1.0:
+                            wcache[cur, k] = tau[cur, k] * etab[cur, k]
+                        else:
+                            wcache[cur, k] = tau[cur, k] ** alpha * etab[cur, k]
+                    else:
+                        wcache[cur, k] = 0.0
+                wstamp[cur] = iter_id
+            total = 0.0
+            count = 0
+            nxt = -1
+            for k in range(8):
+                w[k] = -1.0
+                if d[cur, k] == np.inf:
+                    continue
+                j = nb[cur, k]
+                if visit[j] == mark:
+                    continue
+                if goal_greedy and j == goal:
+                    nxt = k
+                    break
+                w[k] = wcache[cur, k]
+                total += w[k]
+                count += 1
+            if nxt < 0:
+                if count == 0:
+                    if backtrack and steps > 1:
+                        steps -= 1
+                        length -= d[paths[a, steps - 1], dirs[a, steps - 1]]
+                        cur = paths[a, steps - 1]
+                        backtracks += 1
+                        continue
+                    break
+                if total > 0.0:
+                    r = np.random.random() * total
+                    acc = 0.0
+                    for k in range(8):
+                        if w[k] >= 0.0:
+                            acc += w[k]
+                            nxt = k
+                            if acc > r:
+                                break
+                else:
+                    pick = int(np.random.random() * count)
+                    for k in range(8):
+                        if w[k] >= 0.0:
+                            nxt = k
+                            if pick == 0:
+                                break
+                            pick -= 1
+            j = nb[cur, nxt]
+            dirs[a, steps - 1] = nxt
+            length += d[cur, nxt]
+            paths[a, steps] = j
+            steps += 1
+            visit[j] = mark
+            cur = j
+        plen[a] = steps
+        arrived[a] = ok
+        if ok:
+            lengths[a] = length
+            arrivals += 1
+            sum_len += length
+            if length < best_len:
+                best_len = length
+                best_ant = a
+        else:
+            lengths[a] = np.inf
+            stuck += 1
+    # pheromone update: eqs. 3-5, then the MAX-MIN bounds
+    keep = 1.0 - rho
+    n = tau.shape[0]
+    for i in range(n):
+        for k in range(8):
+            tau[i, k] *= keep
+    for a in range(ants):
+        if arrived[a]:
+            dep = q / lengths[a]
+            for s in range(plen[a] - 1):
+                tau[paths[a, s], dirs[a, s]] += dep
+    if bounded:
+        for i in range(n):
+            for k in range(8):
+                if tau[i, k] < tau_min:
+                    tau[i, k] = tau_min
+                elif tau[i, k] > tau_max:
+                    tau[i, k] = tau_max
+    return arrivals, stuck, best_ant, best_len, sum_len, backtracks

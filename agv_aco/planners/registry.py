@@ -1,0 +1,107 @@
+"""The planner registry and the one entry point ``plan(grid, start, goal, planner=..., **options)``.
+
+Each planner registers a function ``run(grid, start, goal, config, seed) -> PlanResult`` and a base
+config: a frozen dataclass whose fields are the planner's options, with their defaults and
+validation rules (:mod:`agv_aco.validate`). Options given to :func:`plan` replace fields of that
+base, so a typo in a name or a value is refused before any work, naming the option.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from agv_aco.core.grid import Cell, GridMap
+from agv_aco.maps.catalog import resolve_map
+from agv_aco.planners.result import PlanResult
+from agv_aco.specs import parse_spec
+from agv_aco.validate import check_seed, parse_fields, replace_fields
+
+PlannerRun = Callable[[GridMap, Cell, Cell, Any, Any], PlanResult]
+
+
+@dataclass(frozen=True)
+class PlannerInfo:
+    """A registered planner: its function, its base config (options and defaults) and whether it takes a seed."""
+
+    name: str
+    run: PlannerRun
+    config: Any
+    seeded: bool
+    description: str
+
+    @property
+    def defaults(self) -> dict[str, Any]:
+        """Option name -> default value, in the config's field order."""
+        return {f.name: getattr(self.config, f.name) for f in dataclasses.fields(self.config)}
+
+    def configure(self, options: Mapping[str, Any]) -> Any:
+        """The base config with ``options`` replaced (checked: unknown names and bad values raise ValueError)."""
+        return replace_fields(self.config, options, what=f"planner {self.name!r}") if options else self.config
+
+    def parse(self, texts: Mapping[str, str]) -> dict[str, Any]:
+        """Command-line option text -> typed values by the config's rules (``corner_cutting=flase`` is an error)."""
+        return parse_fields(type(self.config), texts, what=f"planner {self.name!r}")
+
+
+_REGISTRY: dict[str, PlannerInfo] = {}
+
+
+def register_planner(name: str, run: PlannerRun, config: Any, *, description: str = "", seeded: bool = False) -> None:
+    """Register ``run(grid, start, goal, config, seed)`` under ``name`` with ``config`` as its defaults (replaces a name)."""
+    if not dataclasses.is_dataclass(config) or isinstance(config, type):
+        raise ValueError(f"planner {name!r}: config must be a dataclass instance, got {config!r}")
+    _REGISTRY[name] = PlannerInfo(name, run, config, seeded, description)
+
+
+def planner_names() -> list[str]:
+    """Every registered planner name, sorted."""
+    return sorted(_REGISTRY)
+
+
+def planner_info(name: str) -> PlannerInfo:
+    """The registered planner ``name``; an unknown name lists the known ones."""
+    if not isinstance(name, str) or name not in _REGISTRY:
+        raise ValueError(f"unknown planner {name!r}; choose one of {', '.join(planner_names())}")
+    return _REGISTRY[name]
+
+
+def parse_planner_spec(spec: str) -> tuple[str, dict[str, Any]]:
+    """``"aco-improved:ants=80"`` -> ``("aco-improved", {"ants": 80})``: the name checked, the values typed and checked."""
+    name, texts = parse_spec(spec)
+    info = planner_info(name)
+    try:
+        options = info.parse(texts)
+        info.configure(options)
+    except ValueError as exc:
+        raise ValueError(f"bad spec {spec!r}: {exc}") from None
+    return name, options
+
+
+def plan(grid: GridMap | str | os.PathLike, start: Cell, goal: Cell, planner: str = "astar", seed: Any = None,
+         **options: Any) -> PlanResult:
+    """Plan a path from ``start`` to ``goal`` (``(row, col)`` cells) with a registered planner.
+
+    ``grid`` is a GridMap, a map file path or ``"default"``. Raises ValueError for a start or goal
+    that is not a pair of integers, off the map or on an obstacle, an unknown planner or option, an
+    option out of range or a bad seed. An unreachable goal is a result with ``success=False``.
+    """
+    if not isinstance(grid, GridMap):
+        grid = resolve_map(grid)
+    info = planner_info(planner)
+    seed = check_seed("seed", seed)
+    config = info.configure(options)
+    start = grid.check_cell(start, "start")
+    goal = grid.check_cell(goal, "goal")
+    if start == goal:
+        return PlanResult(True, [start], 0.0, 0, planner, reason="start equals goal: the path is the start cell",
+                          stats={"time_s": 0.0})
+    t0 = time.perf_counter()
+    result = info.run(grid, start, goal, config, seed if info.seeded else None)
+    result.planner = planner
+    result.stats.setdefault("time_s", time.perf_counter() - t0)
+    return result

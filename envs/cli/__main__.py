@@ -1,0 +1,7 @@
+"""``python -m envs.cli`` runs the `agv-aco` command."""
+
+import sys
+
+from envs.cli import main
+
+sys.exit(main())

@@ -1,0 +1,81 @@
+"""`agv-aco plan`: one planning query on a map file, printed as text or JSON, optionally plotted."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from agv_aco.core.grid import Cell
+from agv_aco.maps import default_task, resolve_map
+from agv_aco.planners import plan, planner_info, planner_names
+from agv_aco.plotting import plot_paths
+from agv_aco.specs import parse_options
+from agv_aco.validate import output_file
+
+#: figure formats matplotlib writes by the file's extension
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
+
+
+def parse_cell(text: str) -> Cell:
+    """``"3,4"`` -> ``(3, 4)`` (row, col)."""
+    parts = text.replace(" ", "").split(",")
+    if len(parts) != 2:
+        raise argparse.ArgumentTypeError(f"expected a cell as ROW,COL, got {text!r}")
+    try:
+        return int(parts[0]), int(parts[1])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected integers ROW,COL, got {text!r}") from None
+
+
+def seed_arg(text: str) -> int:
+    """An integer seed >= 0 (underscores allowed)."""
+    try:
+        value = int(text.replace("_", ""))
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer seed >= 0, got {text!r}")
+    return value
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "plan", help="plan one path on a map",
+        description="Plan a path from START to GOAL on MAP (a MovingAI .map or 0/1 text file, or 'default'). "
+                    "Cells are ROW,COL with row 0 the top row. Start and goal default to the top-left and "
+                    "bottom-right cells.",
+    )
+    p.add_argument("map", metavar="MAP", help="map file, or 'default' for the built-in 20x20 map")
+    p.add_argument("--start", type=parse_cell, help="start cell ROW,COL (default: top-left)")
+    p.add_argument("--goal", type=parse_cell, help="goal cell ROW,COL (default: bottom-right)")
+    p.add_argument("--planner", default="astar", help=f"planner name (default astar); one of: {', '.join(planner_names())}")
+    p.add_argument("--seed", type=seed_arg, default=None, help="seed for randomised planners")
+    p.add_argument("-o", "--option", action="append", default=[], metavar="KEY=VALUE",
+                   help="planner option, repeatable (e.g. -o corner_cutting=true -o ants=80)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--plot", metavar="OUT.png", help="write a figure of the map and the path")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Plan, print the result (text or JSON), plot it if asked; exit 0 with a path, 1 without."""
+    plot = output_file(args.plot, "--plot", suffix=FIGURE_SUFFIXES) if args.plot else None
+    info = planner_info(args.planner)
+    options = info.parse(parse_options(args.option))
+    grid = resolve_map(args.map)
+    d_start, d_goal = default_task(grid)
+    start, goal = args.start or d_start, args.goal or d_goal
+    result = plan(grid, start, goal, planner=args.planner, seed=args.seed, **options)
+    if plot:
+        title = f"{args.planner}: length {result.length:.3f}, {result.turns} turns" if result.success else \
+            f"{args.planner}: no path"
+        plot_paths(grid, {args.planner: result.path}, start, goal, title=title, out=plot)
+    if args.json:
+        print(json.dumps(result.to_dict()))
+    elif result.success:
+        print(f"{args.planner}: length {result.length:.4f}, {result.turns} turns, {len(result.path)} cells, "
+              f"{result.stats['time_s'] * 1000:.2f} ms")
+        print(" ".join(f"{r},{c}" for r, c in result.path))
+    else:
+        print(f"{args.planner}: no path ({result.reason})")
+    return 0 if result.success else 1

@@ -1,0 +1,81 @@
+"""`agv-aco train`: train a stable-baselines3 PPO baseline on random AGV maps (needs the `rl` extra)."""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import math
+
+from envs.rl.config import TrainConfig
+from envs.rl.train import train
+
+DEFAULT_TIMESTEPS = 1_000_000
+
+
+def _int_in(low: int, high: float, what: str):
+    """An argparse type: an integer in [low, high) (underscores allowed), else an error saying ``what``."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text.replace("_", ""))
+        except ValueError:
+            v = None
+        if v is None or not low <= v < high:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+        return v
+
+    return parse
+
+
+_positive_int = _int_in(1, math.inf, "a positive integer")
+_nonneg_int = _int_in(0, math.inf, "an integer >= 0")
+_seed = _int_in(0, 2**31, "an integer seed in [0, 2**31)")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register the `train` subcommand."""
+    p = sub.add_parser(
+        "train", help="train a PPO baseline (stable-baselines3) on random maps",
+        description="Train PPO on AGVGrid with a new seeded random map every episode (sides 8..16, density 0.2) "
+                    "and evaluate it periodically on held-out 20x20 maps. --obs waypoints: the agent sees the A* "
+                    "waypoints (learned tracking); --obs goal: only the goal and its rays (end-to-end navigation). "
+                    "Writes OUT (.zip model), OUT with .json (config and results) and .csv (learning curve).",
+    )
+    p.add_argument("--timesteps", type=_positive_int, default=DEFAULT_TIMESTEPS,
+                   help=f"environment steps (default {DEFAULT_TIMESTEPS:,}: under 15 min on a 2-core machine)")
+    p.add_argument("--seed", type=_seed, default=0, help="seed of the policy, the envs and the training maps (default 0)")
+    p.add_argument("--out", required=True, metavar="PATH.zip", help="where to save the model (.zip)")
+    p.add_argument("--obs", choices=("waypoints", "goal"), default="waypoints",
+                   help="what the agent sees (default waypoints)")
+    p.add_argument("--n-envs", type=_positive_int, default=None, help="vectorised envs (default 8)")
+    p.add_argument("--n-steps", type=_positive_int, default=None, help="rollout steps per env (default 256)")
+    p.add_argument("--batch-size", type=_positive_int, default=None, help="minibatch size (default 128)")
+    p.add_argument("--eval-freq", type=_nonneg_int, default=None,
+                   help="timesteps between held-out evaluations, 0 for none (default 50000)")
+    p.add_argument("--eval-episodes", type=_positive_int, default=None, help="held-out maps per evaluation (default 10)")
+    p.add_argument("--verbose", action="store_true", help="print SB3's progress tables")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Train and print a one-line summary (or raise ValueError for bad settings)."""
+    if not str(args.out).endswith(".zip"):
+        raise ValueError(f"--out must end in .zip, got {args.out!r}")
+    missing = [m for m in ("stable_baselines3", "torch") if importlib.util.find_spec(m) is None]
+    if missing:
+        raise ValueError(f"training needs the rl extra ({', '.join(missing)} missing): pip install torch==2.13.0 "
+                         "&& pip install -e '.[rl]'")
+    kw = {"timesteps": args.timesteps, "seed": args.seed, "obs": args.obs}
+    for name in ("n_envs", "n_steps", "batch_size", "eval_freq", "eval_episodes"):
+        if getattr(args, name) is not None:
+            kw[name] = getattr(args, name)
+    cfg = TrainConfig(**kw)
+    if "batch_size" not in kw and (cfg.n_steps * cfg.n_envs) % cfg.batch_size:
+        cfg.batch_size = math.gcd(cfg.n_steps * cfg.n_envs, cfg.batch_size)
+    result = train(cfg.validate(), args.out, verbose=1 if args.verbose else 0)
+    ev = result["final_eval"]
+    msg = {"out": str(args.out), "obs": args.obs, "timesteps": result["timesteps"], "wall_s": result["wall_s"],
+           "final_eval_success_rate": ev.get("eval_success_rate"), "final_eval_collisions": ev.get("eval_collisions")}
+    print(json.dumps(msg))
+    return 0

@@ -1,0 +1,249 @@
+"""EnvConfig: every argument of :class:`envs.env.AGVGridEnv`, its default and its rule, validated in one place.
+
+The env takes its keyword arguments as the fields of this frozen dataclass; an unknown name, a value
+of the wrong type or out of range is a ``ValueError`` naming the argument (:mod:`agv_aco.validate`).
+``EnvConfig.parse`` types ``KEY=VALUE`` text from the command line by the same rules, so
+``--env terminate_on_collision=no`` means False and ``--env max_speed=abc`` is refused.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from agv_aco.core.grid import Cell, GridMap
+from agv_aco.maps.catalog import resolve_map
+from agv_aco.planners import planner_info, planner_names
+from agv_aco.validate import (
+    Bool,
+    Choice,
+    Int,
+    Optional,
+    Pair,
+    Real,
+    Rule,
+    check_cell,
+    check_fields,
+    check_int,
+    check_mapping,
+    check_real,
+    option,
+    parse_fields,
+    rules_of,
+)
+
+#: reward weights: per metre of potential gain, per new collision, per second in contact, per second, at the goal
+DEFAULT_REWARD_WEIGHTS: dict[str, float] = {"progress": 1.0, "collision": -10.0, "contact": -1.0, "time": -0.1, "goal": 10.0}
+RENDER_MODES = ("rgb_array", "human")
+RESET_OPTIONS = ("map", "start", "goal", "waypoints")
+
+
+@dataclass(frozen=True)
+class RandomMapSpec:
+    """Random-map settings: a new map of ``size`` cells and obstacle ``density`` at every reset."""
+
+    size: tuple[int, int] = (20, 20)
+    density: float = 0.2
+    cell_size: float = 1.0
+
+
+class MapSource(Rule):
+    """A GridMap, a map file path or ``"default"``, random-map settings ``{"size", "density", "cell_size"}``, or None."""
+
+    text = "a GridMap, a map file path, 'default', a dict of random-map settings (size, density, cell_size) or None"
+
+    def check(self, name: str, value: Any) -> GridMap | RandomMapSpec:
+        if value is None:
+            return resolve_map("default")
+        if isinstance(value, (GridMap, RandomMapSpec)):
+            return value
+        if isinstance(value, (str, os.PathLike)):
+            return resolve_map(value)
+        if isinstance(value, Mapping):
+            d = check_mapping(name, value, ("size", "density", "cell_size"))
+            size = d.get("size", 20)
+            hw = (size, size) if isinstance(size, (int, np.integer)) and not isinstance(size, bool) else size
+            if isinstance(hw, (str, bytes)) or not isinstance(hw, (Sequence, np.ndarray)) or len(hw) != 2:
+                raise ValueError(f"{name}['size'] must be an integer or a (height, width) pair, got {size!r}")
+            h, w = (check_int(f"{name}['size']", v, 2, 10_000) for v in hw)
+            density = check_real(f"{name}['density']", d.get("density", 0.2), 0.0, 0.9)
+            cs = check_real(f"{name}['cell_size']", d.get("cell_size", 1.0), 1e-6, 1e6)
+            return RandomMapSpec((h, w), density, cs)
+        raise self.fail(name, value)
+
+    def parse(self, name: str, text: str) -> GridMap | RandomMapSpec:
+        return self.check(name, text.strip())
+
+
+class TaskCell(Rule):
+    """None or a (row, col) pair of integers; negative values count from the far edge. Text: ``R,C`` or ``none``."""
+
+    text = "None or a (row, col) pair of integers"
+
+    def check(self, name: str, value: Any) -> Cell | None:
+        return None if value is None else check_cell(name, value)
+
+    def parse(self, name: str, text: str) -> Cell | None:
+        if text.strip().lower() in ("none", "null"):
+            return None
+        parts = text.split(",")
+        try:
+            return check_cell(name, tuple(int(p) for p in parts))
+        except ValueError:
+            raise ValueError(f"{name} must be a cell ROW,COL of integers, got {text!r}") from None
+
+
+class CellPath(Rule):
+    """None or a list of (row, col) integer cells (Python only)."""
+
+    text = "None or a list of (row, col) integer cells"
+
+    def check(self, name: str, value: Any) -> tuple[Cell, ...] | None:
+        if value is None:
+            return None
+        if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, (Sequence, np.ndarray)) or len(value) < 1:
+            raise self.fail(name, value)
+        return tuple(check_cell(f"{name}[{i}]", c) for i, c in enumerate(value))
+
+    def parse(self, name: str, text: str) -> Any:
+        raise ValueError(f"{name} cannot be given as text; pass it from Python")
+
+
+class PlannerName(Rule):
+    """None (goal-only driving) or a registered planner name; ``none`` on the command line."""
+
+    text = "None or a planner name"
+
+    def check(self, name: str, value: Any) -> str | None:
+        if value is None:
+            return None
+        if not isinstance(value, str) or value not in planner_names():
+            raise ValueError(f"{name} must be None or one of {', '.join(planner_names())}, got {value!r}")
+        return value
+
+    def parse(self, name: str, text: str) -> str | None:
+        return None if text.strip().lower() in ("none", "null") else self.check(name, text.strip())
+
+
+class Weights(Rule):
+    """A dict of reward weights overriding some of :data:`DEFAULT_REWARD_WEIGHTS`; text ``key:value,key:value``."""
+
+    text = f"a dict with keys among {', '.join(DEFAULT_REWARD_WEIGHTS)} and finite numbers"
+
+    def check(self, name: str, value: Any) -> dict[str, float]:
+        d = check_mapping(name, value, tuple(DEFAULT_REWARD_WEIGHTS))
+        return {**DEFAULT_REWARD_WEIGHTS, **{k: check_real(f"{name}[{k!r}]", v) for k, v in d.items()}}
+
+    def parse(self, name: str, text: str) -> dict[str, float]:
+        out: dict[str, float] = {}
+        for part in filter(None, (p.strip() for p in text.split(","))):
+            key, sep, value = part.partition(":")
+            if not sep:
+                raise ValueError(f"{name} must be given as key:value,key:value, got {text!r}")
+            out[key.strip()] = Real().parse(f"{name}[{key.strip()!r}]", value)
+        return self.check(name, out)
+
+
+class Dict(Rule):
+    """A dict (None: empty); Python only."""
+
+    text = "a dict"
+
+    def check(self, name: str, value: Any) -> dict:
+        return check_mapping(name, value)
+
+    def parse(self, name: str, text: str) -> Any:
+        raise ValueError(f"{name} cannot be given as text; pass it from Python (or use a planner spec)")
+
+
+_POS = Real(0.0, low_open=True)
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Every argument of AGVGridEnv with its default (see the env's docstring for what each does)."""
+
+    map: Any = option(None, MapSource(), "GridMap, map file, 'default', random-map settings dict, or None (default map)")
+    start: Cell | None = option(None, TaskCell(), "(row, col); negative counts from the far edge; None: top-left")
+    goal: Cell | None = option(None, TaskCell(), "(row, col); None: bottom-right")
+    waypoints: tuple[Cell, ...] | None = option(None, CellPath(), "a path of cells from start to goal; overrides planner")
+    raw_waypoints: bool = option(False, Bool(), "take waypoints as given: any free cells, not only a path of neighbours")
+    planner: str | None = option("astar", PlannerName(), "planner that plans on reset, or None for goal-only driving")
+    planner_options: dict = option({}, Dict(), "options of the planner (checked against its config)")
+    footprint: tuple[float, float] = option((0.6, 0.4), Pair(Real(0.01, 100.0), "a (length, width) pair"),
+                                            "AGV length x width (m)")
+    mass: float = option(20.0, _POS, "kg")
+    max_speed: float = option(1.0, _POS, "m/s")
+    max_yaw_rate: float = option(1.5, _POS, "rad/s")
+    max_accel: float = option(1.5, _POS, "m/s^2")
+    max_yaw_accel: float = option(6.0, _POS, "rad/s^2")
+    traction: float = option(1.0, _POS, "floor friction coefficient of the drive")
+    n_rays: int = option(16, Int(1, 1024), "range-finder rays, evenly spread over 360 degrees from the heading")
+    ray_range: float = option(5.0, _POS, "m")
+    n_waypoints: int = option(5, Int(1, 1000), "next waypoints in the observation (K)")
+    physics_dt: float = option(0.02, Real(0.0, 0.1, low_open=True), "s per physics substep")
+    frame_skip: int = option(5, Int(1, 1000), "physics substeps per env step (default step: 0.1 s)")
+    time_limit: float = option(100.0, _POS, "simulated seconds before truncation")
+    terminate_on_collision: bool = option(False, Bool(), "end the episode at the first collision")
+    goal_tolerance: float = option(0.2, _POS, "m, centre to goal cell centre")
+    waypoint_tolerance: float = option(0.15, Real(0.0), "m, a waypoint this close counts as passed")
+    reward_weights: dict = option(dict(DEFAULT_REWARD_WEIGHTS), Weights(), "overrides of DEFAULT_REWARD_WEIGHTS")
+    obs_mode: str = option("flat", Choice("flat", "dict"), "flat (float32 Box) or dict")
+    obs_distance_clip: float = option(10.0, _POS, "m, goal/waypoint vectors longer than this are shortened to it")
+    init_noise: tuple[float, float] = option((0.0, 0.0), Pair(Real(0.0, math.pi), "a (position m, heading rad) pair"),
+                                             "uniform start noise: position m per axis (< 0.45 cell), heading rad")
+    render_mode: str | None = option(None, Optional(Choice(*RENDER_MODES)), "rgb_array, human or None")
+    render_cell_px: int = option(24, Int(1, 200), "pixels per cell in rgb_array frames")
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        if self.planner is not None:
+            planner_info(self.planner).configure(self.planner_options)  # names and values, before any reset
+        elif self.planner_options:
+            raise ValueError("planner_options need a planner; got planner=None")
+        length, width = self.footprint
+        thin, half_diag = min(length, width), 0.5 * math.hypot(length, width)
+        reach = (self.max_speed + self.max_yaw_rate * half_diag) * self.physics_dt
+        if reach > 0.25 * thin:
+            raise ValueError(
+                f"physics_dt must keep (max_speed + max_yaw_rate * half diagonal) * physics_dt <= a quarter of the "
+                f"footprint's width ({0.25 * thin:g} m) so no corner of the AGV can tunnel through an obstacle, got "
+                f"({self.max_speed:g} + {self.max_yaw_rate:g} * {half_diag:.3g}) * {self.physics_dt:g} = {reach:.3g} m; "
+                "lower physics_dt")
+        cell = self.map.cell_size
+        if self.init_noise[0] >= 0.45 * cell:
+            raise ValueError(f"init_noise position must be < 0.45 of a cell ({0.45 * cell:g} m) so the AGV starts in its "
+                             f"start cell, got {self.init_noise[0]!r}")
+
+    @classmethod
+    def from_kwargs(cls, kwargs: Mapping[str, Any]) -> EnvConfig:
+        """The config of ``AGVGridEnv(**kwargs)``: unknown names are refused, naming the allowed ones."""
+        names = [f.name for f in dataclasses.fields(cls)]
+        bad = sorted(set(kwargs) - set(names))
+        if bad:
+            raise ValueError(f"AGVGridEnv has no argument {bad[0]!r}; its arguments are: {', '.join(names)}")
+        return cls(**kwargs)
+
+    @staticmethod
+    def parse(texts: Mapping[str, str]) -> dict[str, Any]:
+        """``{"max_speed": "2"}`` -> ``{"max_speed": 2.0}`` by each argument's rule (``--env KEY=VALUE``)."""
+        return parse_fields(EnvConfig, texts, what="AGVGridEnv")
+
+
+def default_config() -> dict[str, Any]:
+    """The constructor defaults of :class:`envs.env.AGVGridEnv`, as a dict (a fresh copy each call)."""
+    out = {}
+    for f in dataclasses.fields(EnvConfig):
+        out[f.name] = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
+    return out
+
+
+def env_rules() -> dict[str, Rule]:
+    """Argument name -> rule (for help texts)."""
+    return rules_of(EnvConfig)

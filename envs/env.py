@@ -1,0 +1,494 @@
+"""AGVGridEnv: a pymunk rigid-body AGV that drives on the grid world and tracks a planner's waypoints.
+
+The env wires the parts together: its arguments (:mod:`envs.config`), the physics world
+(:mod:`envs.physics`), progress along the path (:mod:`envs.progress`), the sensors
+(:mod:`envs.sensors`) and the drawing (:mod:`envs.render`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from agv_aco.core.grid import Cell, GridMap
+from agv_aco.core.metrics import path_problems
+from agv_aco.maps.catalog import default_task
+from agv_aco.maps.generate import random_map
+from agv_aco.planners import plan, planner_info
+from envs.config import RENDER_MODES, RESET_OPTIONS, CellPath, EnvConfig, MapSource, RandomMapSpec, TaskCell
+from envs.physics import AGVSpec, World
+from envs.progress import PathProgress
+from envs.render import draw_scene
+from envs.sensors import footprint_clearance, observe_into
+
+#: clearance (m) the footprint must keep from obstacles at a start pose drawn with init_noise
+_NOISE_CLEARANCE = 0.02
+
+
+class AGVGridEnv(gym.Env):
+    """A differential-drive AGV with a rigid rectangular footprint tracking a planned path on a grid map.
+
+    ## Description
+
+    The world is the planning core's grid map (:class:`agv_aco.core.grid.GridMap`): blocked cells are
+    static pymunk boxes and the map is walled in. The AGV is a dynamic pymunk rectangle (default
+    0.6 m x 0.4 m, 20 kg) with floor friction and differential drive (see :mod:`envs.physics`). On
+    reset the env takes the waypoints it is given or plans them with an ``agv_aco`` planner (A* by
+    default) from the start cell to the goal cell; the task is to drive to the goal along them
+    without touching an obstacle. Coordinates are the paper's frame: origin at the map's lower-left
+    corner, x right, y up, metres (cell centre ``x = (col + 0.5) l``, ``y = (H - row - 0.5) l``).
+
+    ## Action Space
+
+    ``Box(-1, 1, (2,), float32)``: normalised commands ``[speed, yaw_rate]``, scaled by
+    ``max_speed`` and ``max_yaw_rate`` (positive yaw = counter-clockwise). Commands are held for
+    ``frame_skip`` physics substeps and rate limited by ``max_accel`` and ``max_yaw_accel``.
+
+    ## Observation Space
+
+    ``obs_mode="flat"`` (default): a float32 ``Box`` of ``2 + 2K + 4 + n_rays`` values, in order
+
+    ==========  =====================================================================================
+    goal        goal cell centre in the body frame (x forward, y left), m, clipped to ``obs_distance_clip``
+    waypoints   next K waypoints (cell centres) in the body frame, m, (x, y) pairs; padded with the goal
+    velocity    forward speed (m/s) and yaw rate (rad/s) of the body
+    heading     cos and sin of the heading in the map frame
+    rays        ranges (m, at most ``ray_range``) of ``n_rays`` rays from the centre, at heading + 2 pi k / n
+    ==========  =====================================================================================
+
+    ``obs_mode="dict"``: a ``Dict`` with those five keys (``waypoints`` flat, (x0, y0, x1, y1, ...)). Without
+    waypoints (``planner=None``) every waypoint is the goal. ``env.unwrapped.obs_slices`` gives the
+    flat layout.
+
+    ## Rewards
+
+    Per step, with the weights of ``reward_weights`` (defaults in ``DEFAULT_REWARD_WEIGHTS``)::
+
+        progress * (phi(s') - phi(s))     potential-based, phi = -(path length still to go from the
+                                          AGV's projection on the path + its distance to that point);
+                                          goal-only: phi = -distance to the goal
+      + collision * new collisions        a collision is the start of a period of contact
+      + contact * seconds in contact
+      + time * step seconds               time cost
+      + goal                              once, when the goal is reached
+
+    ## Starting State
+
+    The AGV rests at the start cell's centre facing the first waypoint after the start (or the goal),
+    plus uniform noise of ``init_noise = (position m, heading rad)`` drawn from ``self.np_random``
+    (redrawn until the footprint is clear). Random maps are drawn from ``self.np_random`` too.
+
+    ## Episode End
+
+    ``terminated`` when the centre is within ``goal_tolerance`` of the goal cell's centre
+    (``info["is_success"]``) or, with ``terminate_on_collision``, at the first collision.
+    ``truncated`` when ``time_limit`` simulated seconds have passed.
+
+    ## Info
+
+    ``is_success``, ``collisions`` (count), ``contact_time_s``, ``in_contact``, ``clearance`` (m,
+    footprint to the nearest obstacle square or wall, now), ``min_clearance`` and ``mean_clearance``
+    (over the episode's steps), ``distance_travelled`` (m), ``waypoint_index`` (waypoints passed,
+    i.e. the index of the next one; the start counts as passed), ``n_waypoints``, ``path_length`` (m),
+    ``path_progress`` (m along the path), ``path_deviation`` and ``max_path_deviation`` (m from the
+    AGV's centre to its projection on the path, now and over the episode; 0 goal-only), ``turns``
+    (direction changes of the driven trajectory, counted on its 8-way quantised direction of travel
+    like the plan's turns), ``pose`` ``(x, y, heading)`` in the paper's frame, ``velocity``
+    ``(speed, yaw_rate)``, ``time_s``.
+
+    ## Arguments
+
+    :class:`envs.config.EnvConfig` holds every argument with its default and rule (``default_config()``
+    as a dict); a bad argument is a ``ValueError`` naming it. ``map`` (a ``GridMap``, a map
+    file path, or random-map settings ``{"size": 20 or (h, w), "density": 0.2, "cell_size": 1.0}``
+    drawn at each reset), ``start``/``goal`` cells, ``waypoints`` or ``planner`` and
+    ``planner_options``, ``footprint``, ``mass``, drive limits, ``n_rays``, ``ray_range``,
+    ``n_waypoints``, ``physics_dt``, ``frame_skip``, ``time_limit``, ``terminate_on_collision``,
+    tolerances, ``reward_weights``, ``obs_mode``, ``render_mode`` ("rgb_array" or "human").
+    ``reset(options=...)`` takes ``map``, ``start``, ``goal`` and ``waypoints`` for one episode (a
+    ``map`` without ``waypoints`` drops the configured waypoints: the planner plans on it), checked by
+    the same rules. Waypoints must be free cells, each an 8-neighbour of the one before (``raw_waypoints=True``
+    takes any free cells, e.g. a sparse route). The footprint must be clear of obstacles at the start pose.
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 10}
+
+    def __init__(self, **kwargs: Any):
+        cfg = EnvConfig.from_kwargs(kwargs)
+        self.config = cfg
+        length, width = cfg.footprint
+        self.spec_agv = AGVSpec(length=length, width=width, mass=cfg.mass, max_speed=cfg.max_speed,
+                                max_yaw_rate=cfg.max_yaw_rate, max_accel=cfg.max_accel,
+                                max_yaw_accel=cfg.max_yaw_accel, traction=cfg.traction)
+        self.n_rays, self.ray_range, self.n_waypoints = cfg.n_rays, cfg.ray_range, cfg.n_waypoints
+        self.physics_dt, self.frame_skip = cfg.physics_dt, cfg.frame_skip
+        self.step_dt = self.physics_dt * self.frame_skip
+        self.time_limit, self.terminate_on_collision = cfg.time_limit, cfg.terminate_on_collision
+        self.goal_tolerance, self.waypoint_tolerance = cfg.goal_tolerance, cfg.waypoint_tolerance
+        self.obs_distance_clip, self.init_noise = cfg.obs_distance_clip, cfg.init_noise
+        self.reward_weights = dict(cfg.reward_weights)
+        self.obs_mode, self.planner, self.planner_options = cfg.obs_mode, cfg.planner, dict(cfg.planner_options)
+        self.render_mode, self.render_cell_px = cfg.render_mode, cfg.render_cell_px
+
+        self._map_source: GridMap | RandomMapSpec = cfg.map
+        self._start_cfg, self._goal_cfg = cfg.start, cfg.goal
+        self._waypoints_cfg = list(cfg.waypoints) if cfg.waypoints is not None else None
+        if isinstance(self._map_source, GridMap):  # check fixed-map arguments now, naming the argument
+            self.grid: GridMap = self._map_source
+            self._resolve_task(self.grid, self._start_cfg, self._goal_cfg, self._waypoints_cfg)
+        else:  # a placeholder until reset draws the first map
+            self.grid = self._draw_random_map(self._map_source, np.random.default_rng(0), None, None)
+
+        self._angles = np.linspace(0.0, 2.0 * math.pi, self.n_rays, endpoint=False)
+        self._build_spaces()
+        self._plan_cache: dict = {}
+        self.world: World | None = None
+        self._fig = None
+        self._pending_reset = True
+
+    # --- the task ----------------------------------------------------------------------------------
+    @staticmethod
+    def _norm_cell(grid: GridMap, cell: Cell) -> Cell:
+        r, c = cell
+        return (r + grid.height if r < 0 else r, c + grid.width if c < 0 else c)
+
+    def _resolve_task(self, grid: GridMap, start: Cell | None, goal: Cell | None,
+                      waypoints: list[Cell] | None) -> tuple[Cell, Cell, list[Cell] | None]:
+        d_start, d_goal = default_task(grid)
+        if waypoints is not None:
+            for i, cell in enumerate(waypoints):
+                grid.check_cell(self._norm_cell(grid, cell), f"waypoints[{i}]")
+            waypoints = [self._norm_cell(grid, c) for c in waypoints]
+            if not self.config.raw_waypoints:
+                problems = path_problems(grid, waypoints, corner_cutting=True)
+                if problems:
+                    raise ValueError(f"waypoints must be a path of neighbouring free cells (or pass raw_waypoints=True): "
+                                     f"{problems[0]}")
+            start = waypoints[0] if start is None else start
+            goal = waypoints[-1] if goal is None else goal
+        start = grid.check_cell(self._norm_cell(grid, d_start if start is None else start), "start")
+        goal = grid.check_cell(self._norm_cell(grid, d_goal if goal is None else goal), "goal")
+        if waypoints is not None and (waypoints[0] != start or waypoints[-1] != goal):
+            raise ValueError(f"waypoints must run from start {start} to goal {goal}, got {waypoints[0]} .. {waypoints[-1]}")
+        return start, goal, waypoints
+
+    @staticmethod
+    def _draw_random_map(src: RandomMapSpec, rng: np.random.Generator, start: Cell | None, goal: Cell | None) -> GridMap:
+        h, w = src.size
+        s = (0, 0) if start is None else start
+        g = (h - 1, w - 1) if goal is None else goal
+        return random_map(h, w, src.density, seed=rng, start=s, goal=g, cell_size=src.cell_size)
+
+    def _plan(self, grid: GridMap, start: Cell, goal: Cell) -> list[Cell]:
+        seeded = planner_info(self.planner).seeded
+        key = (grid.occupancy.tobytes(), grid.shape, start, goal, self.planner, repr(sorted(self.planner_options.items())))
+        if not seeded and key in self._plan_cache:
+            return list(self._plan_cache[key])
+        kwargs = dict(self.planner_options)
+        if seeded:
+            kwargs["seed"] = int(self.np_random.integers(2**31 - 1))
+        res = plan(grid, start, goal, planner=self.planner, **kwargs)
+        if not res.success:
+            raise ValueError(f"planner {self.planner!r} found no path from {start} to {goal} on {grid!r}: {res.reason}")
+        if not seeded:
+            if len(self._plan_cache) > 256:
+                self._plan_cache.clear()
+            self._plan_cache[key] = list(res.path)
+        return list(res.path)
+
+    # --- spaces ----------------------------------------------------------------------------------
+    def _build_spaces(self) -> None:
+        k, n, dc = self.n_waypoints, self.n_rays, self.obs_distance_clip
+        s = self.spec_agv
+        parts = {
+            "goal": (np.full(2, -dc), np.full(2, dc)),
+            "waypoints": (np.full(2 * k, -dc), np.full(2 * k, dc)),
+            "velocity": (np.array([-s.max_speed, -s.max_yaw_rate]), np.array([s.max_speed, s.max_yaw_rate])),
+            "heading": (np.full(2, -1.0), np.full(2, 1.0)),
+            "rays": (np.zeros(n), np.full(n, self.ray_range)),
+        }
+        self.obs_slices: dict[str, slice] = {}
+        i = 0
+        for key, (lo, _hi) in parts.items():
+            self.obs_slices[key] = slice(i, i + len(lo))
+            i += len(lo)
+        low = np.concatenate([p[0] for p in parts.values()]).astype(np.float32)
+        high = np.concatenate([p[1] for p in parts.values()]).astype(np.float32)
+        self._obs_low, self._obs_high = low, high
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+        if self.obs_mode == "flat":
+            self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        else:
+            self.observation_space = spaces.Dict({
+                key: spaces.Box(lo.astype(np.float32), hi.astype(np.float32), dtype=np.float32)
+                for key, (lo, hi) in parts.items()
+            })
+
+    # --- reset -----------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        """Start an episode; ``options`` may hold ``map``, ``start``, ``goal`` and ``waypoints`` for this episode."""
+        super().reset(seed=seed)
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"reset options must be a dict with keys among {', '.join(RESET_OPTIONS)}, got {options!r}")
+        options = dict(options or {})
+        bad = sorted(str(k) for k in set(options) - set(RESET_OPTIONS))
+        if bad:
+            raise ValueError(f"reset options take keys {', '.join(RESET_OPTIONS)}; got unknown {bad}")
+        start_arg = TaskCell().check("options['start']", options["start"]) if "start" in options else self._start_cfg
+        goal_arg = TaskCell().check("options['goal']", options["goal"]) if "goal" in options else self._goal_cfg
+        if "waypoints" in options:
+            wp = CellPath().check("options['waypoints']", options["waypoints"])
+            wp_arg = list(wp) if wp is not None else None
+        else:  # a new map without new waypoints: plan (or go goal-only) rather than reuse the configured path
+            wp_arg = None if "map" in options else self._waypoints_cfg
+        src = MapSource().check("options['map']", options["map"]) if "map" in options else self._map_source
+        if isinstance(src, GridMap):
+            grid = src
+        else:
+            h, w = src.size
+            s = self._norm_cell(GridMap(np.zeros((h, w), bool)), start_arg) if start_arg is not None else None
+            g = self._norm_cell(GridMap(np.zeros((h, w), bool)), goal_arg) if goal_arg is not None else None
+            if wp_arg is not None:
+                s, g = s or wp_arg[0], g or wp_arg[-1]
+            grid = self._draw_random_map(src, self.np_random, s, g)
+        start, goal, path = self._resolve_task(grid, start_arg, goal_arg, wp_arg)
+        if path is None and self.planner is not None:
+            path = self._plan(grid, start, goal)
+        self.grid, self.start, self.goal = grid, start, goal
+        self.path: list[Cell] | None = path
+        gx, gy = grid.centre(goal)
+        self._goal_xy, self._goal_arr = (gx, gy), np.array([gx, gy])
+        self._wp = grid.centres(path) if path is not None else np.array([[gx, gy]])
+        self._progress = PathProgress(self._wp if path is not None else None, (gx, gy), self.waypoint_tolerance)
+
+        sx, sy = grid.centre(start)
+        target = tuple(self._wp[1]) if path is not None and len(path) > 1 else (gx, gy)
+        heading = math.atan2(target[1] - sy, target[0] - sx) if (target[0], target[1]) != (sx, sy) else 0.0
+        x, y = sx, sy
+        pn, hn = self.init_noise
+        if pn > 0 or hn > 0:
+            for _ in range(100):
+                x = sx + float(self.np_random.uniform(-pn, pn))
+                y = sy + float(self.np_random.uniform(-pn, pn))
+                th = heading + float(self.np_random.uniform(-hn, hn))
+                if footprint_clearance(grid.occupancy, grid.cell_size, x, y, th, self.spec_agv.length,
+                                       self.spec_agv.width) > _NOISE_CLEARANCE:
+                    heading = th
+                    break
+            else:
+                x, y = sx, sy
+        if footprint_clearance(grid.occupancy, grid.cell_size, x, y, heading, self.spec_agv.length,
+                               self.spec_agv.width) <= 0.0:
+            raise ValueError(f"the {self.spec_agv.length:g} m x {self.spec_agv.width:g} m footprint does not fit at the start "
+                             f"cell {start} of {grid.name or grid!r}: it touches an obstacle or the map edge")
+        if self.world is None:
+            self.world = World(grid, self.spec_agv, self.physics_dt, (x, y, heading))
+        else:
+            self.world.build(grid, (x, y, heading))
+        self._last_xy = (x, y)
+        self._distance = 0.0
+        self._turns = 0
+        self._stable_oct: int | None = None
+        self._cand_oct: int | None = None
+        self._cand_dist = 0.0
+        self._trace = [(x, y)]
+        self._last_collisions = 0
+        self._last_contact = 0.0
+        self._success = False
+        self._progress.update(x, y)
+        self._dev = self._max_dev = self._progress.deviation(x, y)
+        self._phi = self._progress.potential(x, y)
+        c = self._clearance(x, y, heading)
+        self._min_clear, self._sum_clear, self._n_clear = c, c, 1
+        self._clear_now = c
+        self._pending_reset = False
+        obs = self._observe(x, y, heading)
+        if self.render_mode == "human":
+            self.render()
+        return obs, self._info(x, y, heading)
+
+    def _clearance(self, x: float, y: float, heading: float) -> float:
+        if self.world is not None and self.world.in_contact:
+            return 0.0
+        g = self.grid
+        return float(footprint_clearance(g.occupancy, g.cell_size, x, y, heading, self.spec_agv.length, self.spec_agv.width))
+
+    def _update_turns(self, x: float, y: float) -> None:
+        dx, dy = x - self._last_xy[0], y - self._last_xy[1]
+        d = math.hypot(dx, dy)
+        if d < 1e-4:
+            return
+        octant = int(round(math.atan2(dy, dx) / (math.pi / 4))) % 8
+        if octant == self._stable_oct:
+            self._cand_oct, self._cand_dist = None, 0.0
+            return
+        if octant == self._cand_oct:
+            self._cand_dist += d
+        else:
+            self._cand_oct, self._cand_dist = octant, d
+        if self._cand_dist >= 0.3 * self.grid.cell_size:
+            if self._stable_oct is not None:
+                self._turns += 1
+            self._stable_oct, self._cand_oct, self._cand_dist = octant, None, 0.0
+
+    # --- step ------------------------------------------------------------------------------------
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        """Apply a normalised ``[speed, yaw_rate]`` command for ``frame_skip`` substeps."""
+        if self._pending_reset or self.world is None:
+            raise RuntimeError("call reset() before step()")
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.shape != (2,) or not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be 2 finite numbers [speed, yaw_rate] in [-1, 1], got {action!r}")
+        s = self.spec_agv
+        w = self.world
+        w.step(min(1.0, max(-1.0, float(a[0]))) * s.max_speed, min(1.0, max(-1.0, float(a[1]))) * s.max_yaw_rate,
+               self.frame_skip)
+        x, y, th = w.pose
+        self._distance += math.hypot(x - self._last_xy[0], y - self._last_xy[1])
+        self._update_turns(x, y)
+        self._last_xy = (x, y)
+        self._trace.append((x, y))
+        self._progress.update(x, y)
+        self._dev = self._progress.deviation(x, y)
+        self._max_dev = max(self._max_dev, self._dev)
+        phi = self._progress.potential(x, y)
+        c = self._clearance(x, y, th)
+        self._clear_now = c
+        self._min_clear = min(self._min_clear, c)
+        self._sum_clear += c
+        self._n_clear += 1
+
+        rw = self.reward_weights
+        new_coll = w.collisions - self._last_collisions
+        new_contact = w.contact_time - self._last_contact
+        self._last_collisions, self._last_contact = w.collisions, w.contact_time
+        reached = math.hypot(self._goal_xy[0] - x, self._goal_xy[1] - y) <= self.goal_tolerance
+        reward = (rw["progress"] * (phi - self._phi) + rw["collision"] * new_coll + rw["contact"] * new_contact
+                  + rw["time"] * self.step_dt + (rw["goal"] if reached else 0.0))
+        self._phi = phi
+        self._success = reached
+        terminated = reached or (self.terminate_on_collision and new_coll > 0)
+        truncated = (not terminated) and w.time >= self.time_limit - 1e-9
+        if terminated or truncated:
+            self._pending_reset = True
+        obs = self._observe(x, y, th)
+        if self.render_mode == "human":
+            self.render()
+        return obs, float(reward), bool(terminated), bool(truncated), self._info(x, y, th)
+
+    # --- observation and info --------------------------------------------------------------------
+    def _observe(self, x: float, y: float, heading: float) -> Any:
+        g = self.grid
+        v, w = self.world.velocity
+        obs = np.empty(len(self._obs_low), dtype=np.float32)
+        observe_into(obs, g.occupancy, g.cell_size, x, y, heading, v, w, self._angles, self.ray_range, self._goal_arr,
+                     self._wp, min(self._progress.index, len(self._wp) - 1), self.n_waypoints, self.obs_distance_clip,
+                     self._obs_low, self._obs_high)
+        self._last_obs = obs
+        if self.obs_mode == "flat":
+            return obs
+        sl = self.obs_slices
+        return {key: obs[sl[key]].copy() for key in sl}
+
+    def _info(self, x: float, y: float, heading: float) -> dict[str, Any]:
+        w = self.world
+        v, yr = w.velocity
+        return {
+            "is_success": self._success,
+            "collisions": w.collisions,
+            "contact_time_s": w.contact_time,
+            "in_contact": w.in_contact,
+            "clearance": self._clear_now,
+            "min_clearance": self._min_clear,
+            "mean_clearance": self._sum_clear / self._n_clear,
+            "distance_travelled": self._distance,
+            "waypoint_index": self._progress.index,
+            "n_waypoints": len(self.path) if self.path is not None else 0,
+            "path_length": self._progress.length,
+            "path_progress": self._progress.s,
+            "path_deviation": self._dev,
+            "max_path_deviation": self._max_dev,
+            "turns": self._turns,
+            "pose": (x, y, heading),
+            "velocity": (v, yr),
+            "time_s": w.time,
+        }
+
+    # --- state for trackers ----------------------------------------------------------------------
+    @property
+    def path_xy(self) -> np.ndarray:
+        """(N, 2) waypoints (cell centres, m) of the current episode; just the goal when goal-only."""
+        return self._wp
+
+    @property
+    def waypoint_index(self) -> int:
+        """Index into :attr:`path_xy` of the next waypoint (the start counts as passed)."""
+        return self._progress.index
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        """(x, y, heading) of the AGV in the paper's frame."""
+        return self.world.pose
+
+    @property
+    def collision_log(self) -> list[tuple[float, float, float]]:
+        """(time s, x, y) of the AGV's centre at the start of each collision this episode."""
+        return list(self.world.collision_log)
+
+    @property
+    def trajectory(self) -> np.ndarray:
+        """(T, 2) positions after reset and after each step of the episode so far."""
+        return np.asarray(self._trace)
+
+    # --- rendering -------------------------------------------------------------------------------
+    # --- rendering -------------------------------------------------------------------------------
+    def render(self) -> np.ndarray | None:
+        """``rgb_array``: an (H*px, W*px, 3) uint8 frame; ``human``: draw it in a matplotlib window."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        frame = self._frame()
+        if self.render_mode == "rgb_array":
+            return frame
+        import matplotlib.pyplot as plt
+
+        if self._fig is None:
+            plt.ion()
+            self._fig, ax = plt.subplots(figsize=(6, 6))
+            self._im = ax.imshow(frame)
+            ax.set_axis_off()
+        else:
+            self._im.set_data(frame)
+        self._fig.canvas.draw_idle()
+        plt.pause(1.0 / self.metadata["render_fps"])
+        return None
+
+    def _frame(self) -> np.ndarray:
+        pose = self.world.pose if self.world is not None else None
+        rays = self._last_obs[self.obs_slices["rays"]].astype(np.float64) if pose is not None else None
+        return draw_scene(self.grid, self.start, self._goal_xy, self._wp if self.path is not None else None,
+                          self._progress.index, self.n_waypoints, np.asarray(self._trace), pose, rays, self._angles,
+                          (self.spec_agv.length, self.spec_agv.width), self.render_cell_px)
+
+    def close(self) -> None:
+        """Close the matplotlib window of the human render mode, if open."""
+        if self._fig is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._fig)
+            self._fig = None
+
+    # --- pickling --------------------------------------------------------------------------------
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_fig"] = None
+        state.pop("_im", None)
+        return state

@@ -1,0 +1,258 @@
+"""Planner-in-the-loop rollouts: plan a path, drive it in :class:`envs.env.AGVGridEnv`, return one record.
+
+``rollout(grid, start, goal, spec, seed)`` plans with the planner named by ``spec`` (``NAME`` or
+``NAME:key=value[:key=value...]``, e.g. ``astar:corner_cutting=true``), drives the path with the
+pure-pursuit tracker (:class:`envs.tracking.PurePursuit`) and returns a :class:`RolloutRecord`:
+plan success and time, planned length and turns, whether the path obeys the rules it claims,
+driven length, time to goal, success, collisions and contact time, the footprint's minimum and
+mean clearance, and whether the run got stuck (no progress along the path for ``stuck_time_s``
+simulated seconds: a corner-cutting path wedges the AGV on the corner) or timed out. A spec whose
+prefix is a registered driver kind (:mod:`envs.eval.drivers`) is driven by that driver instead.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from agv_aco.core.grid import Cell, GridMap, direction_label
+from agv_aco.core.metrics import path_clearance, path_problems
+from agv_aco.core.moves import move_matrix, step_matrix
+from agv_aco.planners import plan, planner_info
+from envs.env import AGVGridEnv
+from envs.episode import run_episode
+from envs.eval.drivers import Driver, driver_factory
+from envs.eval.specs import EvalSpec, parse_eval_spec
+from envs.tracking import PurePursuit
+
+
+@dataclass
+class RolloutRecord:
+    """One run: the plan, the drive and the outcome (lengths in m, times in s; NaN when not driven)."""
+
+    map_id: str
+    planner: str
+    seed: int
+    start: str = ""
+    goal: str = ""
+    plan_success: bool = False
+    plan_time_s: float = math.nan
+    planned_length: float = math.nan
+    turns: float = math.nan  # planned turning times
+    plan_valid: bool = False  # the path obeys the move rules its planner claims
+    corner_cuts: float = math.nan  # diagonal steps that cut an obstacle corner (forbidden-grid violations)
+    rules: str = ""  # the move rules the planner claims: "forbidden-grid" or "corner-cutting", "+dead-corners=MODE"
+    dead_corner_steps: float = math.nan  # steps into a dead corner: the paper's one-layer rule ("single") removes them
+    dead_end_steps: float = math.nan  # steps the repeated rule ("fixpoint": dead-end corridors too) removes
+    path_clearance: float = math.nan  # min distance of the path's centre line to an obstacle square or wall
+    driven: bool = False
+    success: bool = False
+    collisions: float = math.nan
+    contact_time_s: float = math.nan
+    min_clearance: float = math.nan  # footprint to the nearest obstacle, minimum over the run's steps
+    mean_clearance: float = math.nan
+    driven_length: float = math.nan
+    driven_turns: float = math.nan
+    time_to_goal_s: float = math.nan  # simulated seconds, successful runs only
+    sim_time_s: float = math.nan
+    max_path_deviation: float = math.nan
+    stuck: bool = False
+    timed_out: bool = False
+    footprint_length: float = math.nan
+    footprint_width: float = math.nan
+    wall_time_s: float = math.nan
+    reason: str = ""
+    trajectory: np.ndarray | None = field(default=None, repr=False)  # (T, 2) when asked for; not in the CSV
+    path: list[Cell] | None = field(default=None, repr=False)
+    collision_log: list[tuple[float, float, float]] | None = field(default=None, repr=False)
+
+    def to_row(self) -> dict[str, Any]:
+        """The CSV row: every field except the trajectory, the path and the collision log."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in _NOT_IN_ROW}
+
+
+_NOT_IN_ROW = ("trajectory", "path", "collision_log")
+#: CSV columns, in order
+COLUMNS: list[str] = [f.name for f in fields(RolloutRecord) if f.name not in _NOT_IN_ROW]
+
+
+def _claimed_rules(spec: EvalSpec, stats: dict[str, Any]) -> tuple[bool, str]:
+    """The (corner_cutting, dead_corners) rules a planner planned under: its stats, else its config."""
+    config = planner_info(spec.name).configure(spec.options)
+    cc = stats.get("corner_cutting", getattr(config, "corner_cutting", False))
+    dc = stats.get("dead_corners", getattr(config, "dead_corners", "none"))
+    return bool(cc), str(dc)
+
+
+def _path_checks(grid: GridMap, path: list[Cell], goal: Cell, cc: bool, dc: str) -> tuple[bool, int, int, int]:
+    """(valid under the claimed rules, corner-cutting steps, dead-corner steps, dead-end steps)."""
+    e = grid.index(goal)
+    claimed = move_matrix(grid, cc, dc, e)
+    valid = not path_problems(grid, path, cc, moves=claimed)
+    safe = step_matrix(grid, False)
+    own = step_matrix(grid, cc)
+    single = move_matrix(grid, cc, "single", e)
+    fixpoint = move_matrix(grid, cc, "fixpoint", e)
+    cuts = dead = dead_end = 0
+    for (r0, c0), (r1, c1) in zip(path[:-1], path[1:], strict=False):
+        i = grid.index((r0, c0))
+        k = direction_label(r1 - r0, c1 - c0) - 1
+        cuts += int(not np.isfinite(safe[i, k]))
+        dead += int(np.isfinite(own[i, k]) and not np.isfinite(single[i, k]))
+        dead_end += int(np.isfinite(own[i, k]) and not np.isfinite(fixpoint[i, k]))
+    return valid, cuts, dead, dead_end
+
+
+def _fmt_cell(c: Cell) -> str:
+    return f"{c[0]},{c[1]}"
+
+
+def auto_time_limit(length: float, turns: int, max_speed: float) -> float:
+    """A time limit that a clean drive never hits: 30 s + 3x the path at top speed + 3 s per turn, >= 100 s."""
+    return max(100.0, 30.0 + 3.0 * length / max_speed + 3.0 * turns)
+
+
+class StuckDetector:
+    """A stop rule: True once progress has not grown by ``distance`` for ``seconds`` simulated seconds.
+
+    Progress is metres along the path, or without a path minus the distance to ``goal_xy``.
+    """
+
+    def __init__(self, seconds: float, distance: float, along_path: bool, goal_xy: tuple[float, float]):
+        self.seconds, self.distance, self.along_path, self.goal_xy = seconds, distance, along_path, goal_xy
+        self.best: float | None = None
+        self.t_best = 0.0
+        self.stuck = False
+
+    def progress(self, info: dict[str, Any]) -> float:
+        if self.along_path:
+            return float(info["path_progress"])
+        x, y, _ = info["pose"]
+        return -math.hypot(self.goal_xy[0] - x, self.goal_xy[1] - y)
+
+    def __call__(self, info: dict[str, Any]) -> bool:
+        p, t = self.progress(info), float(info["time_s"])
+        if self.best is None:
+            self.best, self.t_best = p, 0.0
+        elif p > self.best + self.distance:
+            self.best, self.t_best = p, t
+        elif t - self.t_best >= self.seconds:
+            self.stuck = True
+        return self.stuck
+
+
+def rollout(grid: GridMap, start: Cell, goal: Cell, spec: str | EvalSpec, seed: int = 0, *, map_id: str = "",
+            env_kwargs: dict[str, Any] | None = None, stuck_time_s: float = 8.0, stuck_distance: float = 0.05,
+            keep_trajectory: bool = False, driver: Driver | None = None) -> RolloutRecord:
+    """Plan with ``spec`` and drive the path (or run the driver kind) once; return the record.
+
+    ``env_kwargs`` go to :class:`envs.env.AGVGridEnv` (e.g. ``footprint``, ``max_speed``); without a
+    ``time_limit`` one is set from the path (:func:`auto_time_limit`). A run ends at the goal, at
+    the time limit (``timed_out``) or when progress (metres along the path; without a path, towards
+    the goal) has not grown by ``stuck_distance`` for ``stuck_time_s`` simulated seconds (``stuck``).
+    ``driver`` drives instead of the spec's driver kind (an in-memory policy, e.g. during training);
+    the spec then only names the run.
+    """
+    t_wall = time.perf_counter()
+    es = spec if isinstance(spec, EvalSpec) else parse_eval_spec(spec)
+    start, goal = grid.check_cell(start, "start"), grid.check_cell(goal, "goal")
+    rec = RolloutRecord(map_id=map_id, planner=es.text, seed=int(seed), start=_fmt_cell(start), goal=_fmt_cell(goal))
+    kw = dict(env_kwargs or {})
+    if driver is None and es.kind == "driver":
+        factory = driver_factory(es.name)
+        if factory is None:
+            raise ValueError(f"bad spec {es.text!r}: driver kind {es.name!r} is not registered")
+        driver = factory(es.arg, dict(es.options))
+    if driver is not None:
+        kw.update(getattr(driver, "env_kwargs", None) or {})
+        plan_spec = parse_eval_spec(getattr(driver, "planner", "astar") or "astar") if driver.needs_plan else None
+    else:
+        plan_spec = es
+    fp = kw.get("footprint", (0.6, 0.4))
+    rec.footprint_length, rec.footprint_width = float(fp[0]), float(fp[1])
+
+    path: list[Cell] | None = None
+    if plan_spec is not None:
+        res = plan(grid, start, goal, planner=plan_spec.name, seed=int(seed), **plan_spec.options)
+        rec.plan_success = bool(res.success)
+        rec.plan_time_s = float(res.stats.get("time_s", math.nan))
+        if not res.success:
+            rec.reason = f"no plan: {res.reason}"
+            rec.wall_time_s = time.perf_counter() - t_wall
+            return rec
+        path = list(res.path)
+        rec.planned_length, rec.turns = float(res.length), int(res.turns)
+        cc, dc = _claimed_rules(plan_spec, res.stats)
+        rec.rules = ("corner-cutting" if cc else "forbidden-grid") + ("" if dc == "none" else f"+dead-corners={dc}")
+        rec.plan_valid, rec.corner_cuts, rec.dead_corner_steps, rec.dead_end_steps = _path_checks(grid, path, goal, cc, dc)
+        rec.path_clearance = path_clearance(grid, path).minimum
+        if keep_trajectory:
+            rec.path = path
+    else:
+        rec.plan_success, rec.plan_valid, rec.plan_time_s = True, True, 0.0
+    if "time_limit" not in kw:
+        ms = float(kw.get("max_speed", 1.0))
+        if path is not None:
+            kw["time_limit"] = auto_time_limit(rec.planned_length, rec.turns, ms)
+        else:
+            d = math.hypot(goal[0] - start[0], goal[1] - start[1]) * grid.cell_size
+            kw["time_limit"] = auto_time_limit(1.5 * d, 0, ms)
+    if len(path or []) == 1:  # start == goal: nothing to drive
+        path = None
+    env = AGVGridEnv(map=grid, start=start, goal=goal, waypoints=path, planner=None, **kw)
+    if driver is None:
+        driver = PurePursuit.from_env(env)
+    elif hasattr(driver, "bind"):
+        driver.bind(env)
+    stuck = StuckDetector(stuck_time_s, stuck_distance, path is not None, grid.centre(goal))
+    ep = run_episode(env, driver.act, seed=int(seed), on_reset=driver.reset, stop=stuck)
+    info, truncated = ep.info, ep.truncated
+    rec.stuck = ep.stopped
+    rec.driven = True
+    rec.success = bool(info["is_success"])
+    rec.timed_out = bool(truncated and not rec.success)
+    rec.collisions = int(info["collisions"])
+    rec.contact_time_s = float(info["contact_time_s"])
+    rec.min_clearance = float(info["min_clearance"])
+    rec.mean_clearance = float(info["mean_clearance"])
+    rec.driven_length = float(info["distance_travelled"])
+    rec.driven_turns = int(info["turns"])
+    rec.sim_time_s = float(info["time_s"])
+    rec.time_to_goal_s = rec.sim_time_s if rec.success else math.nan
+    rec.max_path_deviation = float(info["max_path_deviation"])
+    if not rec.success:
+        why = "stuck" if rec.stuck else "timed out" if rec.timed_out else "ended"
+        rec.reason = f"{why} at t = {rec.sim_time_s:.1f} s after {rec.collisions} collision(s)"
+    if keep_trajectory:
+        u = env.unwrapped
+        rec.trajectory = u.trajectory.copy()
+        rec.collision_log = u.collision_log
+    env.close()
+    rec.wall_time_s = time.perf_counter() - t_wall
+    return rec
+
+
+def record_from_row(row: dict[str, str]) -> RolloutRecord:
+    """A record back from a CSV row of strings (unknown columns ignored, missing ones default)."""
+    kwargs: dict[str, Any] = {}
+    for f in fields(RolloutRecord):
+        if f.name in _NOT_IN_ROW or f.name not in row:
+            continue
+        v = row[f.name]
+        default = RolloutRecord.__dataclass_fields__[f.name].default
+        if isinstance(default, bool):
+            kwargs[f.name] = v.strip().lower() in ("true", "1", "yes")
+        elif f.name == "seed":
+            kwargs[f.name] = int(v)
+        elif isinstance(default, float):
+            kwargs[f.name] = float(v) if v not in ("", "nan", "None") else math.nan
+        else:
+            kwargs[f.name] = v
+    kwargs.setdefault("map_id", "")
+    kwargs.setdefault("planner", "")
+    kwargs.setdefault("seed", 0)
+    return RolloutRecord(**kwargs)

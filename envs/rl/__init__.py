@@ -1,0 +1,10 @@
+"""RL baselines: PPO (stable-baselines3) trained on random AGV maps, loaded as drivers for the evaluation."""
+
+from envs.rl.config import OBS_SETTINGS, TEST_SEED_BASE, TRAIN_SEED_BASE, VAL_SEED_BASE, TrainConfig
+from envs.rl.drivers import PPODriver, config_path, load_driver, log_path, register_driver_kinds
+from envs.rl.train import LOG_COLUMNS, build_model, episode_summary, evaluate_driver, train
+from envs.rl.wrappers import RandomMaps, ScaleObs, make_train_env, obs_scale
+
+__all__ = ["LOG_COLUMNS", "OBS_SETTINGS", "TEST_SEED_BASE", "TRAIN_SEED_BASE", "VAL_SEED_BASE", "PPODriver", "RandomMaps",
+           "ScaleObs", "TrainConfig", "build_model", "config_path", "episode_summary", "evaluate_driver", "load_driver",
+           "log_path", "make_train_env", "obs_scale", "register_driver_kinds", "train"]

@@ -1,0 +1,178 @@
+"""Training: a seeded stable-baselines3 PPO on random maps, with held-out evaluation through the evaluation harness.
+
+Two settings (``obs``): ``"waypoints"`` (the env plans A* waypoints and the agent sees the next K of
+them: learned path tracking) and ``"goal"`` (no planner: the agent sees only the goal, its velocity,
+heading and rays: end-to-end navigation). Maps come from disjoint seed ranges
+(:mod:`envs.rl.config`): training maps from ``[TRAIN_SEED_BASE, VAL_SEED_BASE)``, the periodic
+evaluation during training from ``VAL_SEED_BASE + i``, the final comparison from ``TEST_SEED_BASE + i``::
+
+    from envs.rl import TrainConfig, train, load_driver
+    result = train(TrainConfig(obs="waypoints", timesteps=300_000, seed=0), "models/ppo_waypoints.zip")
+    driver = load_driver("models/ppo_waypoints.zip")     # needs_plan, env_kwargs, reset(), act(obs)
+
+``train`` writes ``PATH`` (the SB3 model), ``PATH`` with ``.json`` (the config and results) and
+``PATH`` with ``.csv`` (the learning curve: one row per rollout, eval columns on evaluation rows).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agv_aco.core.grid import GridMap
+from agv_aco.maps.catalog import default_task
+from agv_aco.maps.generate import random_maps
+from envs.env import AGVGridEnv
+from envs.eval.rollout import RolloutRecord, rollout
+from envs.eval.summary import summarize
+from envs.rl.config import CONFIG_VERSION, VAL_SEED_BASE, TrainConfig
+from envs.rl.drivers import PPODriver, config_path, log_path, set_torch_threads
+from envs.rl.wrappers import make_train_env, obs_scale
+
+
+def evaluate_driver(driver: PPODriver, maps: Sequence[GridMap], time_limit: float = 100.0,
+                    planner: str = "astar") -> list[RolloutRecord]:
+    """Episodes of a driver on ``maps`` (corner to corner, map k with seed k), through :func:`envs.eval.rollout.rollout`.
+
+    The episodes run to the goal or ``time_limit`` (no stuck cut-off); the driver's waypoints, when it
+    needs them, come from ``planner``.
+    """
+    driver.planner = planner
+    out = []
+    for k, grid in enumerate(maps):
+        s, g = default_task(grid)
+        out.append(rollout(grid, s, g, planner, k, map_id=grid.name, driver=driver, stuck_time_s=math.inf,
+                           env_kwargs={"time_limit": time_limit}))
+    return out
+
+
+def episode_summary(records: Sequence[RolloutRecord]) -> dict[str, float]:
+    """Success rate, mean collisions, mean time to goal (successes), mean min clearance, from the one summary."""
+    if not records:
+        return {"episodes": 0}
+    row = summarize(records)[0]
+    return {"episodes": row["runs"], "success_rate": row["success"].value, "collisions": row["collisions"].value,
+            "collision_free_rate": 1.0 - row["collision_rate"].value, "time_to_goal_s": row["time_to_goal_s"].value,
+            "min_clearance": row["min_clearance"].value, "mean_clearance": row["mean_clearance"].value}
+
+
+LOG_COLUMNS = ("timesteps", "wall_s", "episodes", "ep_reward", "ep_length", "success_rate", "collisions",
+               "eval_success_rate", "eval_collisions", "eval_time_to_goal_s", "eval_min_clearance")
+
+
+def _callback(cfg: TrainConfig, csv_file: Path, driver_of: Callable[[Any], PPODriver]) -> Any:
+    """An SB3 callback: one CSV row per rollout, held-out evaluation every ``eval_freq`` timesteps."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    val_maps = random_maps(cfg.eval_episodes, cfg.eval_size, cfg.density, VAL_SEED_BASE) if cfg.eval_freq else []
+
+    class _Log(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.t0 = time.perf_counter()
+            self.next_eval = cfg.eval_freq
+            self.pending: dict[str, float] = {}
+            self.episodes = 0
+            self.last_eval: dict[str, float] = {}
+            self.last_eval_step = -1
+            self.eval_wall = 0.0
+            self.fh = csv_file.open("w", newline="")
+            self.writer = csv.DictWriter(self.fh, fieldnames=LOG_COLUMNS)
+            self.writer.writeheader()
+
+        def _on_step(self) -> bool:
+            for info in self.locals.get("infos", []):
+                if "episode" in info:
+                    self.episodes += 1
+            return True
+
+        def evaluate(self) -> None:
+            t = time.perf_counter()
+            s = episode_summary(evaluate_driver(driver_of(self.model), val_maps, cfg.eval_time_limit))
+            self.eval_wall += time.perf_counter() - t
+            self.pending = {"eval_success_rate": s["success_rate"], "eval_collisions": s["collisions"],
+                            "eval_time_to_goal_s": s["time_to_goal_s"], "eval_min_clearance": s["min_clearance"]}
+            self.last_eval = dict(self.pending, timesteps=self.num_timesteps)
+            self.last_eval_step = self.num_timesteps
+
+        def _on_rollout_end(self) -> None:
+            if cfg.eval_freq and self.num_timesteps >= self.next_eval:
+                self.evaluate()
+                while self.next_eval <= self.num_timesteps:
+                    self.next_eval += cfg.eval_freq
+            buf = list(self.model.ep_info_buffer)
+            row: dict[str, Any] = {"timesteps": self.num_timesteps, "wall_s": round(time.perf_counter() - self.t0, 2),
+                                   "episodes": self.episodes}
+            if buf:
+                row.update(ep_reward=float(np.mean([e["r"] for e in buf])), ep_length=float(np.mean([e["l"] for e in buf])),
+                           success_rate=float(np.mean([e["is_success"] for e in buf])),
+                           collisions=float(np.mean([e["collisions"] for e in buf])))
+            row.update(self.pending)
+            self.pending = {}
+            self.writer.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in row.items()})
+            self.fh.flush()
+
+        def _on_training_end(self) -> None:
+            if cfg.eval_freq and self.last_eval_step != self.num_timesteps:  # a final evaluation
+                self.evaluate()
+                row = {"timesteps": self.num_timesteps, "wall_s": round(time.perf_counter() - self.t0, 2),
+                       "episodes": self.episodes, **self.pending}
+                self.writer.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in row.items()})
+            self.fh.close()
+
+    return _Log()
+
+
+def build_model(cfg: TrainConfig, verbose: int = 0) -> Any:
+    """A seeded SB3 PPO model on ``cfg.n_envs`` vectorised training envs (DummyVecEnv)."""
+    cfg.validate()
+    set_torch_threads(cfg.torch_threads)
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    venv = make_vec_env(lambda: make_train_env(cfg), n_envs=cfg.n_envs, seed=cfg.seed, vec_env_cls=DummyVecEnv,
+                        monitor_kwargs={"info_keywords": ("is_success", "collisions")})
+    return PPO("MlpPolicy", venv, n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
+               learning_rate=cfg.learning_rate, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range,
+               ent_coef=cfg.ent_coef, policy_kwargs={"net_arch": list(cfg.net_arch), "log_std_init": cfg.log_std_init},
+               seed=cfg.seed, device="cpu", verbose=verbose)
+
+
+def train(cfg: TrainConfig, out: str | Path, verbose: int = 0) -> dict[str, Any]:
+    """Train PPO per ``cfg``; save the model to ``out`` (.zip), its config/results JSON and learning-curve CSV."""
+    cfg.validate()
+    out = Path(out)
+    if out.suffix != ".zip":
+        raise ValueError(f"--out must be a .zip path (stable-baselines3 model), got {str(out)!r}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    model = build_model(cfg, verbose=verbose)
+    scale = obs_scale(AGVGridEnv(**cfg.env_kwargs(training=False)))
+
+    def driver_of(m: Any) -> PPODriver:
+        return PPODriver(m, cfg, scale)
+
+    cb = _callback(cfg, log_path(out), driver_of)
+    t0, c0 = time.perf_counter(), time.process_time()
+    model.learn(total_timesteps=cfg.timesteps, callback=cb, progress_bar=False)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    model.save(str(out))
+    import stable_baselines3
+    import torch
+
+    result = {
+        "version": CONFIG_VERSION, "config": cfg.to_dict(), "timesteps": int(model.num_timesteps),
+        "wall_s": round(wall, 2), "cpu_s": round(cpu, 2), "eval_wall_s": round(cb.eval_wall, 2), "episodes": cb.episodes,
+        "final_eval": cb.last_eval, "stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__,
+        "torch_threads": torch.get_num_threads(), "model": out.name, "log": log_path(out).name,
+    }
+    config_path(out).write_text(json.dumps(result, indent=2) + "\n")
+    model.get_env().close()
+    return result
