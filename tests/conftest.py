@@ -1,15 +1,41 @@
-"""Shared fixtures: the benchmark folder (tests skip when ../shared is absent)."""
+"""Suite-wide rules: no test may skip, and the benchmark fixture serves the committed subset in tests/data.
+
+A skip hides a broken import or missing evidence, and the suite must pass in a fresh clone (no
+``../shared``), so a skipped test is reported as a failure here. ``bench_dir`` is ``tests/data``,
+laid out like ``../shared/benchmarks`` (``classic-aco-20x20.map``, ``movingai/maps``,
+``movingai/scen``); the full benchmark stays with ``scripts/bench_astar.py``.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import pytest
-from helpers import BENCH
+from helpers import DATA
+
+
+def _no_skips(report: pytest.TestReport | pytest.CollectReport, what: str) -> None:
+    if report.skipped and not hasattr(report, "wasxfail"):
+        reason = report.longrepr[-1] if isinstance(report.longrepr, tuple) else str(report.longrepr)
+        report.outcome = "failed"
+        report.longrepr = f"{what} skipped ({reason}); this suite allows no skips (see tests/conftest.py)"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo):
+    """Turn a skipped test into a failed one."""
+    outcome = yield
+    _no_skips(outcome.get_result(), item.nodeid)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_make_collect_report(collector: pytest.Collector):
+    """Turn a skipped module (``pytest.skip(allow_module_level=True)``, ``importorskip``) into a collection error."""
+    outcome = yield
+    _no_skips(outcome.get_result(), collector.nodeid)
 
 
 @pytest.fixture
 def bench_dir() -> Path:
-    if not (BENCH / "movingai").is_dir():
-        pytest.skip("../shared/benchmarks is absent")
-    return BENCH
+    """The committed MovingAI subset and the classic ACO map (tests/data/README.md lists the sources)."""
+    return DATA

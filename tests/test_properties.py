@@ -1,14 +1,19 @@
-"""Property tests on random maps: the reference planners' invariants and the move rules' guarantees."""
+"""Property tests on random maps: the reference planners' invariants and the move rules' guarantees.
+
+A* and Dijkstra share one search kernel, so agreeing with each other proves little; both are also
+compared with the plain-Python Dijkstra of tests/helpers.py, which shares no code with agv_aco.
+"""
 
 import math
 
 import numpy as np
+from helpers import plain_shortest_length
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from agv_aco import GridMap, is_valid_path, plan
 from agv_aco.core.metrics import path_problems
-from agv_aco.core.moves import move_matrix
+from agv_aco.core.moves import _prune_dead_corners, move_matrix, neighbour_table
 
 
 @st.composite
@@ -32,13 +37,17 @@ SETTINGS = settings(max_examples=150, deadline=None)
 
 @SETTINGS
 @given(map_and_task())
-def test_astar_equals_dijkstra_and_paths_obey_rules(task):
+def test_astar_and_dijkstra_equal_the_plain_search_and_paths_obey_rules(task):
+    """Both reference planners find the plain search's optimum (or none when it finds none), on valid paths."""
     grid, start, goal = task
+    blocked = grid.occupancy.tolist()
     for cc in (False, True):
         a = plan(grid, start, goal, corner_cutting=cc)
         d = plan(grid, start, goal, planner="dijkstra", corner_cutting=cc)
-        assert a.success == d.success
+        expected = plain_shortest_length(blocked, start, goal, corner_cutting=cc)
+        assert a.success == d.success == math.isfinite(expected)
         if a.success:
+            assert math.isclose(a.length, expected, abs_tol=1e-9)
             assert math.isclose(a.length, d.length, abs_tol=1e-9)
             for r in (a, d):
                 assert is_valid_path(grid, r.path, start, goal, corner_cutting=cc)
@@ -73,9 +82,7 @@ def test_corner_cutting_is_never_longer(task):
 @settings(max_examples=60, deadline=None)
 @given(map_and_task(max_side=10))
 def test_fixpoint_is_a_fixpoint(task):
-    """One more pass of the rule over the fixpoint graph removes nothing."""
-    from agv_aco.core.moves import _prune_dead_corners, neighbour_table
-
+    """One more pass of the rule over the fixpoint graph removes nothing (no public API runs one pass: private use)."""
     grid, _, goal = task
     fix = move_matrix(grid, dead_corners="fixpoint", goal=grid.index(goal))
     again = _prune_dead_corners(fix, neighbour_table(grid), grid.index(goal), False)

@@ -15,6 +15,11 @@ paper, off by default) lets a stuck ant step back instead of dying, for maze-lik
 (``corner_cutting=True``): the forbidden grid is one of the paper's improvements. Every returned path
 is checked against the move matrix it was planned under; ``stats["corner_cutting"]`` and
 ``stats["dead_corners"]`` record the rules.
+
+Before any allocation :func:`check_resources` estimates the run's work (``ants x iterations x
+cells`` ant steps, the most the ants can walk) and memory (the per-ant path arrays, ``ants x cells x
+5`` bytes, and about ten ``H*W x 8`` float tables) and refuses a run above ``max_work`` or
+``max_memory_mb``, naming the largest ants and iterations that fit.
 """
 
 from __future__ import annotations
@@ -50,11 +55,53 @@ def stable_iteration(best_so_far: np.ndarray) -> int:
     return int(np.argmax(best_so_far <= final + 1e-9)) + 1
 
 
+#: bytes per cell of the H*W x 8 float64 tables (moves, neighbours, heuristic and its power, pheromone,
+#: weight cache, the eq. 6 and eq. 10 temporaries): ten of them, measured at 400-810 bytes per cell
+TABLE_BYTES_PER_CELL = 10 * 8 * 8
+#: bytes per ant and cell of the path arrays (int32 cells + int8 directions)
+ANT_BYTES_PER_CELL = 5
+
+
+def estimate_resources(config: AcoConfig, n_cells: int) -> tuple[float, float]:
+    """(work in ant steps, memory in MB) of one run on a map of ``n_cells`` cells, before allocating anything."""
+    work = float(config.ants) * config.iterations * n_cells
+    memory = n_cells * (TABLE_BYTES_PER_CELL + ANT_BYTES_PER_CELL * config.ants) / 2**20
+    return work, memory
+
+
+def _ants(n: int) -> str:
+    return f"{n:,} ant" if n == 1 else f"{n:,} ants"
+
+
+def check_resources(config: AcoConfig, height: int, width: int) -> None:
+    """Refuse a run above ``max_memory_mb`` or ``max_work``, naming the estimate, the limit and what would fit."""
+    n = height * width
+    work, memory = estimate_resources(config, n)
+    size = f"{height}x{width} map ({n:,} cells)"
+    if memory > config.max_memory_mb:
+        budget = config.max_memory_mb * 2**20
+        fit_ants = int((budget - n * TABLE_BYTES_PER_CELL) // (ANT_BYTES_PER_CELL * n))
+        fit = f"at most {_ants(fit_ants)} at this map size" if fit_ants >= 1 else \
+            f"even 1 ant does not fit: at most {int(budget // (TABLE_BYTES_PER_CELL + ANT_BYTES_PER_CELL)):,} cells"
+        raise ValueError(f"ACO on a {size} with {_ants(config.ants)} needs about {memory:,.0f} MB, above the limit "
+                         f"option max_memory_mb={config.max_memory_mb:g}; {fit} (or raise max_memory_mb)")
+    if work > config.max_work:
+        fit_ants = int(config.max_work // (config.iterations * n))
+        fit_its = int(config.max_work // (config.ants * n))
+        fit = f"at most {_ants(fit_ants)} at {config.iterations:,} iterations or {fit_its:,} iterations at " \
+              f"{_ants(config.ants)} at this map size" if max(fit_ants, fit_its) >= 1 else \
+            f"even 1 ant for 1 iteration does not fit: at most {int(config.max_work):,} cells"
+        raise ValueError(f"ACO on a {size} with {_ants(config.ants)} x {config.iterations:,} iterations is up to "
+                         f"{work:.3g} ant steps, above the limit option max_work={config.max_work:.3g}; {fit} "
+                         "(or raise max_work)")
+
+
 def run_aco(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig = BASIC, seed: Any = None,
             name: str = "aco") -> PlanResult:
     """Run the ant colony under ``config``; the result carries per-iteration history and stats."""
     t0 = time.perf_counter()
     c = config
+    check_resources(c, grid.height, grid.width)
     rng = np.random.default_rng(seed)
     kernel_seed = int(rng.integers(0, 2**31 - 1))
     s, e = grid.index(start), grid.index(goal)

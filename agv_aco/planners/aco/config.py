@@ -19,6 +19,11 @@ from agv_aco.validate import Bool, Choice, Int, Optional, Real, check_fields, op
 #: The evaporation rate chosen by ``scripts/sweep_rho.py`` (docs/algorithm.md).
 DEFAULT_RHO = 0.2
 _POSITIVE = Real(0.0, low_open=True)
+#: Resource limits, checked before any allocation (:func:`agv_aco.planners.aco.colony.check_resources`).
+#: 4e9 ant steps admits a 1024x1024 map at the defaults (2.6e9) and refuses a 2000x2000 one (1e10);
+#: 2 GB admits it too (about 0.9 GB) and refuses 2000x2000 (about 3.4 GB).
+DEFAULT_MAX_WORK = 4e9
+DEFAULT_MAX_MEMORY_MB = 2048.0
 
 
 @dataclass(frozen=True)
@@ -44,6 +49,8 @@ class AcoConfig:
     corner_cutting: bool = option(True, Bool(), "allow diagonal steps past obstacle corners (False: forbidden grid)")
     dead_corners: str = option("none", Choice(*DEAD_CORNER_MODES), "dead-corner pruning: none, single, fixpoint")
     backtrack: bool = option(False, Bool(), "a stuck ant steps back instead of dying (not in the paper)")
+    max_work: float = option(DEFAULT_MAX_WORK, Real(1.0), "refuse a run above this many ant steps (ants x iterations x cells)")
+    max_memory_mb: float = option(DEFAULT_MAX_MEMORY_MB, Real(1.0), "refuse a run whose estimated memory is above this (MB)")
 
     def __post_init__(self) -> None:
         check_fields(self)

@@ -1,0 +1,227 @@
+"""The manifest beside a sweep CSV: everything that fixes what its rows mean, readable and hashed.
+
+``runs.csv`` gets ``runs.csv.manifest.json`` with the project version and the CSV columns, the
+settings every row shares (the env arguments after typing, the footprint, the stuck time), each
+spec's resolved options (a planner's full config; a driver kind's text, the sha256 of its model
+files and the env arguments it sets) and each map's content hash, start and goal with its source
+(the map file and its sha256, or the generator's size, density and seed). A sweep resumes a CSV
+only when the manifests agree: new maps and specs may join, nothing already there may change.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import tempfile
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import agv_aco
+from agv_aco.plain import jsonable
+from agv_aco.planners import planner_info
+from envs.config import default_config, env_rules
+from envs.eval.drivers import Driver, driver_factory
+from envs.eval.rollout import COLUMNS
+from envs.eval.specs import EvalSpec, parse_eval_spec
+
+if TYPE_CHECKING:
+    from envs.eval.cases import MapCase
+
+FORMAT = 1
+TOOL = "agv-aco evaluate"
+#: env arguments a rollout sets itself for every run (the map, the task, the path)
+RUN_OWNED_ENV = ("map", "start", "goal", "waypoints", "planner", "planner_options")
+#: map-entry keys that say where a map came from, not what it is (a moved file is the same map)
+_WHERE = ("file",)
+
+
+def manifest_path(csv_path: str | os.PathLike) -> Path:
+    """The manifest beside a results CSV: ``runs.csv`` -> ``runs.csv.manifest.json``."""
+    return Path(f"{os.fspath(csv_path)}.manifest.json")
+
+
+def sha256_file(path: str | os.PathLike) -> str:
+    """The sha256 of a file's bytes, read in chunks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def sha256_json(value: Any) -> str:
+    """The sha256 of a value's canonical JSON (sorted keys, no spaces), so equal content hashes alike."""
+    return hashlib.sha256(json.dumps(jsonable(value), sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def grid_sha256(grid: Any) -> str:
+    """The sha256 of a map's shape, cell size and occupancy: what the map is, whatever file held it."""
+    h = hashlib.sha256(f"{grid.height}x{grid.width}:{float(grid.cell_size)!r}:".encode())
+    h.update(grid.occupancy.astype(bool).tobytes())
+    return h.hexdigest()
+
+
+def env_settings(env_kwargs: Mapping[str, Any] | None) -> dict[str, Any]:
+    """Every env argument a run uses besides the footprint, typed by its rule; ``time_limit`` "auto" unless given."""
+    kw = dict(env_kwargs or {})
+    rules = env_rules()
+    out = {k: v for k, v in default_config().items() if k not in RUN_OWNED_ENV and k != "footprint"}
+    for k, v in kw.items():
+        if k in out:
+            out[k] = rules[k].check(k, v)
+    if "time_limit" not in kw:
+        out["time_limit"] = "auto"
+    return jsonable(out)
+
+
+def load_drivers(parsed: Sequence[EvalSpec]) -> dict[str, Driver]:
+    """Each driver-kind spec's driver, loaded once up front: a missing or bad model is a ValueError naming the spec."""
+    out: dict[str, Driver] = {}
+    for es in parsed:
+        if es.kind != "driver":
+            continue
+        factory = driver_factory(es.name)
+        if factory is None:
+            raise ValueError(f"bad spec {es.text!r}: driver kind {es.name!r} is not registered")
+        try:
+            out[es.text] = factory(es.arg, dict(es.options))
+        except Exception as exc:  # a missing file, a damaged zip, a bad option: all bad input of this spec
+            raise ValueError(f"bad spec {es.text!r}: {exc}") from None
+    return out
+
+
+def _model_files(arg: str) -> dict[str, str]:
+    """The files a driver's ARG names (the model and the JSON config beside it), path -> sha256."""
+    p = Path(arg)
+    return {str(f): sha256_file(f) for f in (p, p.with_suffix(".json")) if arg and f.is_file()}
+
+
+def spec_entry(es: EvalSpec, driver: Driver | None = None) -> dict[str, Any]:
+    """What a spec means: a planner's full resolved config, or a driver's text, model hashes, env arguments and planner."""
+    if es.kind == "planner":
+        config = planner_info(es.name).configure(es.options)
+        return jsonable({"kind": "planner", "name": es.name, "config": dataclasses.asdict(config)})
+    entry: dict[str, Any] = {"kind": "driver", "prefix": es.name, "arg": es.arg, "options": dict(es.options),
+                             "files": _model_files(es.arg)}
+    if driver is not None:
+        entry["env_kwargs"] = jsonable(dict(getattr(driver, "env_kwargs", None) or {}))
+        if driver.needs_plan:
+            text = getattr(driver, "planner", "astar") or "astar"
+            try:
+                entry["planner"] = {"spec": text, **spec_entry(parse_eval_spec(text))}
+            except ValueError as exc:
+                raise ValueError(f"bad spec {es.text!r}: its planner: {exc}") from None
+    return jsonable(entry)
+
+
+def map_entry(case: MapCase) -> dict[str, Any]:
+    """What a map case is: its content hash, shape, cell size, start and goal, and its source (file or generator)."""
+    g = case.grid
+    entry = {"grid_sha256": grid_sha256(g), "shape": [g.height, g.width], "cell_size": float(g.cell_size),
+             "start": list(case.start), "goal": list(case.goal)}
+    entry.update(getattr(case, "source", None) or {})
+    return jsonable(entry)
+
+
+def build_manifest(cases: Sequence[MapCase], parsed: Sequence[EvalSpec], drivers: Mapping[str, Driver] | None,
+                   env_kwargs: Mapping[str, Any] | None, stuck_time_s: float) -> dict[str, Any]:
+    """The manifest of a sweep of ``cases`` x ``parsed`` specs under these env arguments and stuck time."""
+    kw = dict(env_kwargs or {})
+    fp = [float(v) for v in kw.get("footprint", default_config()["footprint"])]
+    settings = {"env": env_settings(kw), "footprint": fp, "stuck_time_s": float(stuck_time_s)}
+    head = {"version": agv_aco.__version__, "columns": list(COLUMNS), "settings": settings}
+    specs = {es.text: spec_entry(es, (drivers or {}).get(es.text)) for es in parsed}
+    maps = {c.map_id: map_entry(c) for c in cases}
+    return _sealed({"tool": TOOL, "format": FORMAT, **head, "specs": specs, "maps": maps})
+
+
+def _sealed(m: dict[str, Any]) -> dict[str, Any]:
+    """The manifest with its hashes: of the shared settings (with version and columns) and of everything."""
+    body = {k: v for k, v in m.items() if not k.endswith("sha256")}
+    body["settings_sha256"] = sha256_json({k: body[k] for k in ("version", "columns", "settings")})
+    body["sha256"] = sha256_json({k: v for k, v in body.items() if k != "settings_sha256"})
+    return body
+
+
+def _first_difference(old: Any, new: Any, where: str = "") -> str | None:
+    """The path and values of the first place two JSON values differ, or None when equal."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        for k in sorted(set(old) | set(new)):
+            if k not in old or k not in new:
+                return f"{where}{k}: {old.get(k, '(absent)')!r} in the manifest, {new.get(k, '(absent)')!r} now"
+            d = _first_difference(old[k], new[k], f"{where}{k}.")
+            if d:
+                return d
+        return None
+    if old != new:
+        return f"{where.rstrip('.')}: {old!r} in the manifest, {new!r} now"
+    return None
+
+
+def _map_meaning(entry: Mapping[str, Any], other: Mapping[str, Any]) -> dict[str, Any]:
+    """The keys of a map entry that fix its rows' meaning and that both entries have (a library sweep has no source)."""
+    return {k: v for k, v in entry.items() if k not in _WHERE and k in other}
+
+
+def manifest_differences(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
+    """What differs between a CSV's manifest and this sweep's, in words: shared settings, common specs and maps."""
+    if old.get("tool") != TOOL or old.get("format") != FORMAT:
+        return [f"the manifest is not one of {TOOL} format {FORMAT}"]
+    out = []
+    if old.get("version") != new["version"]:
+        out.append(f"project version {old.get('version')!r} in the manifest, {new['version']!r} now")
+    if old.get("columns") != new["columns"]:
+        out.append("the CSV columns")
+    d = _first_difference(old.get("settings", {}), new["settings"])
+    if d:
+        out.append(d.replace("env.", "env argument ", 1) if d.startswith("env.") else d)
+    for text in sorted(set(old.get("specs", {})) & set(new["specs"])):
+        d = _first_difference(old["specs"][text], new["specs"][text])
+        if d:
+            out.append(f"spec {text!r}: {d}")
+    for map_id in sorted(set(old.get("maps", {})) & set(new["maps"])):
+        a, b = old["maps"][map_id], new["maps"][map_id]
+        d = _first_difference(_map_meaning(a, b), _map_meaning(b, a))
+        if d:
+            out.append(f"map {map_id!r}: {d}")
+    return out
+
+
+def merge_manifests(old: Mapping[str, Any], new: Mapping[str, Any]) -> dict[str, Any]:
+    """The old manifest with this sweep's new specs and maps added (the common ones agree)."""
+    specs = {**old.get("specs", {}), **{k: v for k, v in new["specs"].items() if k not in old.get("specs", {})}}
+    maps = {**old.get("maps", {}), **{k: v for k, v in new["maps"].items() if k not in old.get("maps", {})}}
+    return _sealed({**dict(new), "specs": specs, "maps": maps})
+
+
+def read_manifest(path: str | os.PathLike) -> dict[str, Any] | None:
+    """The manifest at ``path`` or None when there is none; an unreadable one is a ValueError naming it."""
+    p = Path(path)
+    if not p.exists():
+        return None
+    try:
+        m = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"manifest {p} cannot be read ({exc}); use another --out or --overwrite") from None
+    if not isinstance(m, dict) or not isinstance(m.get("specs"), dict) or not isinstance(m.get("maps"), dict):
+        raise ValueError(f"manifest {p} is not a manifest of {TOOL}; use another --out or --overwrite")
+    return m
+
+
+def write_manifest(path: str | os.PathLike, manifest: Mapping[str, Any]) -> None:
+    """Write the manifest atomically (a temporary file renamed over it), so a killed sweep leaves the old or the new."""
+    p = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=p.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            json.dump(manifest, f, indent=1, sort_keys=True)
+            f.write("\n")
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, p)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
