@@ -36,6 +36,30 @@ def _is_real(v: Any) -> bool:
     return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
 
 
+def _finite(v: Any) -> bool:
+    """A real number that converts to a finite float (an int above 1e308 does not: no OverflowError)."""
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:
+        return False
+
+
+def _is_pair(value: Any) -> bool:
+    """A sequence or 1-D array of length 2 (a string, a dict or a 0-d array is none)."""
+    if isinstance(value, np.ndarray):
+        return value.ndim == 1 and len(value) == 2
+    return not isinstance(value, (str, bytes, Mapping)) and isinstance(value, Sequence) and len(value) == 2
+
+
+def show(value: Any, limit: int = 80) -> str:
+    """``repr(value)`` for an error message, shortened (a 5000-digit int's repr itself raises ValueError)."""
+    try:
+        text = repr(value)
+    except Exception:  # noqa: BLE001 - a message must never fail
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 class Rule:
     """What one option accepts: ``check`` a Python value, ``parse`` command-line text; ``text`` says it in words."""
 
@@ -48,7 +72,7 @@ class Rule:
         return self.check(name, text.strip())
 
     def fail(self, name: str, value: Any) -> ValueError:
-        return ValueError(f"option {name} must be {self.text}, got {value!r}")
+        return ValueError(f"option {name} must be {self.text}, got {show(value)}")
 
 
 class Bool(Rule):
@@ -103,7 +127,7 @@ class Real(Rule):
             self.text = f"a number in {'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
 
     def check(self, name: str, value: Any) -> float:
-        if not _is_real(value) or not math.isfinite(float(value)):
+        if not _is_real(value) or not _finite(value):
             raise self.fail(name, value)
         v = float(value)
         if v < self.low or v > self.high or (self.low_open and v == self.low) or (self.high_open and v == self.high):
@@ -163,7 +187,7 @@ class Pair(Rule):
         self.text = f"{what} of {rule.text.removeprefix('a ').removeprefix('an ')}s"
 
     def check(self, name: str, value: Any) -> tuple:
-        if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, (Sequence, np.ndarray)) or len(value) != 2:
+        if not _is_pair(value):
             raise self.fail(name, value)
         return self.rule.check(f"{name}[0]", value[0]), self.rule.check(f"{name}[1]", value[1])
 
@@ -193,7 +217,7 @@ def parse_bool(name: str, text: str) -> bool:
         return True
     if low in FALSE_WORDS:
         return False
-    raise ValueError(f"option {name} must be one of {'/'.join(TRUE_WORDS + FALSE_WORDS)}, got {text!r}")
+    raise ValueError(f"option {name} must be one of {'/'.join(TRUE_WORDS + FALSE_WORDS)}, got {show(text)}")
 
 
 def check_bool(name: str, value: Any) -> bool:
@@ -219,10 +243,8 @@ def check_choice(name: str, value: Any, choices: Sequence[str]) -> str:
 
 def check_cell(name: str, value: Any) -> tuple[int, int]:
     """A ``(row, col)`` pair of integers (int or numpy integer); bools, floats, strings and dicts are refused."""
-    ok = not isinstance(value, (str, bytes, Mapping)) and isinstance(value, (Sequence, np.ndarray)) \
-        and len(value) == 2 and all(_is_int(v) for v in value)
-    if not ok:
-        raise ValueError(f"{name} must be a (row, col) pair of integers, got {value!r}")
+    if not _is_pair(value) or not all(_is_int(v) for v in value):
+        raise ValueError(f"{name} must be a (row, col) pair of integers, got {show(value)}")
     return int(value[0]), int(value[1])
 
 
@@ -231,7 +253,7 @@ def check_seed(name: str, value: Any) -> int | np.random.Generator | None:
     if value is None or isinstance(value, np.random.Generator):
         return value
     if not _is_int(value) or value < 0:
-        raise ValueError(f"{name} must be None, an integer >= 0 or a numpy.random.Generator, got {value!r}")
+        raise ValueError(f"{name} must be None, an integer >= 0 or a numpy.random.Generator, got {show(value)}")
     return int(value)
 
 
@@ -240,7 +262,7 @@ def check_mapping(name: str, value: Any, allowed: Sequence[str] | None = None) -
     if value is None:
         return {}
     if not isinstance(value, Mapping):
-        raise ValueError(f"{name} must be a dict, got {value!r}")
+        raise ValueError(f"{name} must be a dict, got {show(value)}")
     if allowed is not None:
         bad = sorted(str(k) for k in set(value) - set(allowed))
         if bad:

@@ -41,7 +41,12 @@ from agv_aco.validate import (
 #: reward weights: per metre of potential gain, per new collision, per second in contact, per second, at the goal
 DEFAULT_REWARD_WEIGHTS: dict[str, float] = {"progress": 1.0, "collision": -10.0, "contact": -1.0, "time": -0.1, "goal": 10.0}
 RENDER_MODES = ("rgb_array", "human")
-RESET_OPTIONS = ("map", "start", "goal", "waypoints")
+RESET_OPTIONS = ("map", "start", "goal", "waypoints", "task", "randomize")
+OBS_MODES = ("flat", "dict", "goal")
+#: words a start or goal may be instead of a cell (see TaskCell)
+TASK_WORDS = ("corners", "random")
+#: keys of domain randomisation (see Randomization)
+RANDOMIZE_KEYS = ("footprint", "mass", "traction", "start_noise")
 
 
 @dataclass(frozen=True)
@@ -82,21 +87,123 @@ class MapSource(Rule):
 
 
 class TaskCell(Rule):
-    """None or a (row, col) pair of integers; negative values count from the far edge. Text: ``R,C`` or ``none``."""
+    """A (row, col) pair of integers (negative values count from the far edge), ``"corners"``, ``"random"`` or None.
 
-    text = "None or a (row, col) pair of integers"
+    ``"corners"`` (and None, its old spelling): the corner cells when both are free and connected, else the
+    free cells nearest the corners in the largest region (:func:`agv_aco.maps.tasks.corners_or_nearest`);
+    ``"random"``: drawn from the env's ``np_random`` per episode. Text: ``R,C``, ``corners``, ``random`` or ``none``.
+    """
 
-    def check(self, name: str, value: Any) -> Cell | None:
-        return None if value is None else check_cell(name, value)
+    text = "a (row, col) pair of integers, 'corners', 'random' or None"
 
-    def parse(self, name: str, text: str) -> Cell | None:
-        if text.strip().lower() in ("none", "null"):
+    def check(self, name: str, value: Any) -> Cell | str | None:
+        if value is None or (isinstance(value, str) and value in TASK_WORDS):
+            return value
+        if isinstance(value, str):
+            raise ValueError(f"option {name} must be {self.text}, got {value!r}")
+        return check_cell(name, value)
+
+    def parse(self, name: str, text: str) -> Cell | str | None:
+        word = text.strip().lower()
+        if word in ("none", "null"):
             return None
+        if word in TASK_WORDS:
+            return word
         parts = text.split(",")
         try:
             return check_cell(name, tuple(int(p) for p in parts))
         except ValueError:
-            raise ValueError(f"{name} must be a cell ROW,COL of integers, got {text!r}") from None
+            raise ValueError(f"{name} must be a cell ROW,COL of integers, 'corners' or 'random', got {text!r}") from None
+
+
+class TaskPair(Rule):
+    """A task for one episode: a (start, goal) pair of cells (or task words), or ``"corners"``/``"random"`` for both."""
+
+    text = "a (start, goal) pair of (row, col) cells, or 'corners' or 'random'"
+
+    def check(self, name: str, value: Any) -> tuple[Cell | str | None, Cell | str | None]:
+        if isinstance(value, str):
+            if value not in TASK_WORDS:
+                raise self.fail(name, value)
+            return value, value
+        if isinstance(value, (bytes, Mapping)) or not isinstance(value, (Sequence, np.ndarray)) or len(value) != 2:
+            raise self.fail(name, value)
+        return TaskCell().check(f"{name}[0]", value[0]), TaskCell().check(f"{name}[1]", value[1])
+
+
+@dataclass(frozen=True)
+class ScenarioSet:
+    """The tasks an env cycles through or samples: (start, goal) cells, the map size a .scen file names, its path."""
+
+    tasks: tuple[tuple[Cell, Cell], ...]
+    shape: tuple[int, int] | None = None
+    source: str = ""
+
+
+class ScenarioSource(Rule):
+    """None, a MovingAI ``.scen`` file, or a non-empty list of (start, goal) cell pairs: the tasks the env cycles or samples."""
+
+    text = "None, a MovingAI .scen file path or a non-empty list of (start, goal) cell pairs"
+
+    def check(self, name: str, value: Any) -> ScenarioSet | None:
+        if value is None or isinstance(value, ScenarioSet):
+            return value
+        if isinstance(value, (str, os.PathLike)):
+            from agv_aco.maps.scenarios import read_scenarios
+
+            rows = read_scenarios(value)
+            if not rows:
+                raise ValueError(f"option {name}: {value} has no scenario rows")
+            return ScenarioSet(tuple((sc.start, sc.goal) for sc in rows), (rows[0].height, rows[0].width), str(value))
+        if isinstance(value, (bytes, Mapping)) or not isinstance(value, (Sequence, np.ndarray)) or len(value) < 1:
+            raise self.fail(name, value)
+        out = []
+        for i, task in enumerate(value):
+            if isinstance(task, (str, bytes, Mapping)) or not isinstance(task, (Sequence, np.ndarray)) or len(task) != 2:
+                raise ValueError(f"option {name}[{i}] must be a (start, goal) pair of cells, got {task!r}")
+            out.append((check_cell(f"{name}[{i}][0]", task[0]), check_cell(f"{name}[{i}][1]", task[1])))
+        return ScenarioSet(tuple(out))
+
+    def parse(self, name: str, text: str) -> Any:
+        word = text.strip()
+        return None if word.lower() in ("none", "null") else self.check(name, word)
+
+
+class Randomization(Rule):
+    """Domain randomisation per reset: a dict with keys among :data:`RANDOMIZE_KEYS`.
+
+    ``footprint``: (low, high) scale of the configured length and width (one factor for both);
+    ``mass``: (low, high) kg; ``traction``: (low, high) floor friction coefficient; each drawn
+    uniformly from ``np_random`` at every reset. ``start_noise``: a (position m, heading rad) pair
+    that replaces ``init_noise``. Text: ``footprint:0.9..1.1,mass:15..25,start_noise:0.1..0.3``.
+    """
+
+    text = (f"a dict with keys among {', '.join(RANDOMIZE_KEYS)}: footprint, mass and traction (low, high) ranges "
+            "> 0 with low <= high, start_noise a (position m, heading rad) pair")
+
+    def check(self, name: str, value: Any) -> dict[str, tuple[float, float]]:
+        d = check_mapping(name, value, RANDOMIZE_KEYS)
+        out: dict[str, tuple[float, float]] = {}
+        for key, v in d.items():
+            if key == "start_noise":
+                out[key] = Pair(Real(0.0, math.pi), "a (position m, heading rad) pair").check(f"{name}['start_noise']", v)
+                continue
+            high = 10.0 if key == "footprint" else 1e6
+            lo, hi = Pair(Real(0.0, high, low_open=True), "a (low, high) range").check(f"{name}[{key!r}]", v)
+            if lo > hi:
+                raise ValueError(f"option {name}[{key!r}] must have low <= high, got {v!r}")
+            out[key] = (lo, hi)
+        return out
+
+    def parse(self, name: str, text: str) -> dict[str, tuple[float, float]]:
+        out: dict[str, tuple[float, float]] = {}
+        for part in filter(None, (p.strip() for p in text.split(","))):
+            key, sep, rng = part.partition(":")
+            lo, dots, hi = rng.partition("..")
+            if not sep or not dots:
+                raise ValueError(f"{name} must be given as key:low..high,key:low..high, got {text!r}")
+            out[key.strip()] = (Real().parse(f"{name}[{key.strip()!r}]", lo), Real().parse(f"{name}[{key.strip()!r}]", hi))
+        return self.check(name, out)
 
 
 class CellPath(Rule):
@@ -170,8 +277,15 @@ class EnvConfig:
     """Every argument of AGVGridEnv with its default (see the env's docstring for what each does)."""
 
     map: Any = option(None, MapSource(), "GridMap, map file, 'default', random-map settings dict, or None (default map)")
-    start: Cell | None = option(None, TaskCell(), "(row, col); negative counts from the far edge; None: top-left")
-    goal: Cell | None = option(None, TaskCell(), "(row, col); None: bottom-right")
+    start: Cell | str | None = option("corners", TaskCell(),
+                                      "(row, col) (negative counts from the far edge), 'corners' or 'random'")
+    goal: Cell | str | None = option("corners", TaskCell(), "(row, col), 'corners' or 'random'")
+    scenarios: ScenarioSet | None = option(None, ScenarioSource(),
+                                     "a MovingAI .scen file or a list of (start, goal) tasks, one per episode")
+    scenario_order: str = option("cycle", Choice("cycle", "sample"),
+                                 "cycle through the scenarios (from the first after a seeded reset) or sample them")
+    random_task_fraction: float = option(0.4, Real(0.0, 1.0),
+                                         "a 'random' start and goal are at least this share of the map diagonal apart")
     waypoints: tuple[Cell, ...] | None = option(None, CellPath(), "a path of cells from start to goal; overrides planner")
     raw_waypoints: bool = option(False, Bool(), "take waypoints as given: any free cells, not only a path of neighbours")
     planner: str | None = option("astar", PlannerName(), "planner that plans on reset, or None for goal-only driving")
@@ -194,10 +308,12 @@ class EnvConfig:
     goal_tolerance: float = option(0.2, _POS, "m, centre to goal cell centre")
     waypoint_tolerance: float = option(0.15, Real(0.0), "m, a waypoint this close counts as passed")
     reward_weights: dict = option(dict(DEFAULT_REWARD_WEIGHTS), Weights(), "overrides of DEFAULT_REWARD_WEIGHTS")
-    obs_mode: str = option("flat", Choice("flat", "dict"), "flat (float32 Box) or dict")
+    obs_mode: str = option("flat", Choice(*OBS_MODES), "flat (float32 Box), dict, or goal (Dict for HER)")
     obs_distance_clip: float = option(10.0, _POS, "m, goal/waypoint vectors longer than this are shortened to it")
     init_noise: tuple[float, float] = option((0.0, 0.0), Pair(Real(0.0, math.pi), "a (position m, heading rad) pair"),
                                              "uniform start noise: position m per axis (< 0.45 cell), heading rad")
+    randomize: dict = option({}, Randomization(), "domain randomisation per reset: footprint, mass, traction ranges, "
+                                                 "start_noise")
     render_mode: str | None = option(None, Optional(Choice(*RENDER_MODES)), "rgb_array, human or None")
     render_cell_px: int = option(24, Int(1, 200), "pixels per cell in rgb_array frames")
 
@@ -207,19 +323,21 @@ class EnvConfig:
             planner_info(self.planner).configure(self.planner_options)  # names and values, before any reset
         elif self.planner_options:
             raise ValueError("planner_options need a planner; got planner=None")
-        length, width = self.footprint
-        thin, half_diag = min(length, width), 0.5 * math.hypot(length, width)
-        reach = (self.max_speed + self.max_yaw_rate * half_diag) * self.physics_dt
-        if reach > 0.25 * thin:
-            raise ValueError(
-                f"physics_dt must keep (max_speed + max_yaw_rate * half diagonal) * physics_dt <= a quarter of the "
-                f"footprint's width ({0.25 * thin:g} m) so no corner of the AGV can tunnel through an obstacle, got "
-                f"({self.max_speed:g} + {self.max_yaw_rate:g} * {half_diag:.3g}) * {self.physics_dt:g} = {reach:.3g} m; "
-                "lower physics_dt")
+        check_tunnelling(self.footprint, self.max_speed, self.max_yaw_rate, self.physics_dt)
+        if "footprint" in self.randomize:
+            for k in self.randomize["footprint"]:
+                check_tunnelling((self.footprint[0] * k, self.footprint[1] * k), self.max_speed, self.max_yaw_rate,
+                                 self.physics_dt, " (with the footprint scaled by randomize['footprint'])")
         cell = self.map.cell_size
-        if self.init_noise[0] >= 0.45 * cell:
-            raise ValueError(f"init_noise position must be < 0.45 of a cell ({0.45 * cell:g} m) so the AGV starts in its "
-                             f"start cell, got {self.init_noise[0]!r}")
+        check_start_noise("init_noise", self.init_noise, cell)
+        if "start_noise" in self.randomize:
+            check_start_noise("randomize['start_noise']", self.randomize["start_noise"], cell)
+        if self.scenarios is not None and "random" in (self.start, self.goal):
+            raise ValueError("scenarios give every episode's start and goal; leave start and goal at 'corners'")
+        if self.scenarios is not None and self.waypoints is not None:
+            raise ValueError("scenarios and waypoints cannot be combined: the waypoints fix one task")
+        if self.waypoints is not None and "random" in (self.start, self.goal):
+            raise ValueError("a 'random' start or goal cannot be combined with waypoints (they fix the task)")
 
     @classmethod
     def from_kwargs(cls, kwargs: Mapping[str, Any]) -> EnvConfig:
@@ -234,6 +352,27 @@ class EnvConfig:
     def parse(texts: Mapping[str, str]) -> dict[str, Any]:
         """``{"max_speed": "2"}`` -> ``{"max_speed": 2.0}`` by each argument's rule (``--env KEY=VALUE``)."""
         return parse_fields(EnvConfig, texts, what="AGVGridEnv")
+
+
+def check_tunnelling(footprint: tuple[float, float], max_speed: float, max_yaw_rate: float, physics_dt: float,
+                     what: str = "") -> None:
+    """No corner of the AGV moves more than a quarter of its width in one substep, else a ValueError."""
+    length, width = footprint
+    thin, half_diag = min(length, width), 0.5 * math.hypot(length, width)
+    reach = (max_speed + max_yaw_rate * half_diag) * physics_dt
+    if reach > 0.25 * thin:
+        raise ValueError(
+            f"physics_dt must keep (max_speed + max_yaw_rate * half diagonal) * physics_dt <= a quarter of the "
+            f"footprint's width ({0.25 * thin:g} m) so no corner of the AGV can tunnel through an obstacle, got "
+            f"({max_speed:g} + {max_yaw_rate:g} * {half_diag:.3g}) * {physics_dt:g} = {reach:.3g} m{what}; "
+            "lower physics_dt")
+
+
+def check_start_noise(name: str, noise: tuple[float, float], cell: float) -> None:
+    """Position noise below 0.45 of a cell, so the AGV starts in its start cell."""
+    if noise[0] >= 0.45 * cell:
+        raise ValueError(f"{name} position must be < 0.45 of a cell ({0.45 * cell:g} m) so the AGV starts in its "
+                         f"start cell, got {noise[0]!r}")
 
 
 def default_config() -> dict[str, Any]:

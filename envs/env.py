@@ -7,6 +7,7 @@ The env wires the parts together: its arguments (:mod:`envs.config`), the physic
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -16,17 +17,37 @@ from gymnasium import spaces
 
 from agv_aco.core.grid import Cell, GridMap
 from agv_aco.core.metrics import path_problems
-from agv_aco.maps.catalog import default_task
 from agv_aco.maps.generate import random_map
+from agv_aco.maps.tasks import check_task, corners_or_nearest, random_partner, random_task
 from agv_aco.planners import plan, planner_info
-from envs.config import RENDER_MODES, RESET_OPTIONS, CellPath, EnvConfig, MapSource, RandomMapSpec, TaskCell
+from envs.config import (
+    RENDER_MODES,
+    RESET_OPTIONS,
+    CellPath,
+    EnvConfig,
+    MapSource,
+    Randomization,
+    RandomMapSpec,
+    TaskCell,
+    TaskPair,
+    check_start_noise,
+    check_tunnelling,
+)
 from envs.physics import AGVSpec, World
 from envs.progress import PathProgress
-from envs.render import draw_scene
+from envs.render import SceneRenderer, has_display
 from envs.sensors import footprint_clearance, observe_into
 
 #: clearance (m) the footprint must keep from obstacles at a start pose drawn with init_noise
 _NOISE_CLEARANCE = 0.02
+#: the reward terms of info["rewards"], in the order they are summed
+REWARD_TERMS = ("progress", "collision", "contact", "time", "goal")
+_TIME_KEYS = ("time_limit", "physics_dt", "frame_skip")
+
+
+def episode_steps(time_limit: float, step_dt: float) -> int:
+    """Env steps until ``time_limit`` truncates an episode of ``step_dt`` second steps (what ``max_episode_steps`` is)."""
+    return max(1, math.ceil(time_limit / step_dt - 1e-6))
 
 
 class AGVGridEnv(gym.Env):
@@ -64,6 +85,12 @@ class AGVGridEnv(gym.Env):
     waypoints (``planner=None``) every waypoint is the goal. ``env.unwrapped.obs_slices`` gives the
     flat layout.
 
+    ``obs_mode="goal"`` (goal-conditioned, for hindsight experience replay): a ``Dict`` with
+    ``observation`` (velocity, heading, rays: nothing that names the goal), ``achieved_goal`` (the
+    AGV's centre ``(x, y)``, m) and ``desired_goal`` (the goal cell's centre), both within the map;
+    the step reward is then ``compute_reward(achieved_goal, desired_goal, info)``: 0 within
+    ``goal_tolerance``, else -1 (vectorised over leading axes).
+
     ## Rewards
 
     Per step, with the weights of ``reward_weights`` (defaults in ``DEFAULT_REWARD_WEIGHTS``)::
@@ -76,17 +103,30 @@ class AGVGridEnv(gym.Env):
       + time * step seconds               time cost
       + goal                              once, when the goal is reached
 
+    ``info["rewards"]`` holds the five weighted terms (their sum is the reward, except with
+    ``obs_mode="goal"``, whose reward is the sparse goal reward). ``info["cost"]`` is the safe-RL
+    cost of the step: 1 per new collision plus the seconds spent in contact (0 without contact).
+
     ## Starting State
 
     The AGV rests at the start cell's centre facing the first waypoint after the start (or the goal),
     plus uniform noise of ``init_noise = (position m, heading rad)`` drawn from ``self.np_random``
     (redrawn until the footprint is clear). Random maps are drawn from ``self.np_random`` too.
 
+    The task: ``start`` and ``goal`` are cells, ``"corners"`` (the default: the corner cells when both
+    are free and connected, else the free cells nearest the corners in the largest region) or
+    ``"random"`` (free, connected, at least ``random_task_fraction`` of the diagonal apart, from
+    ``self.np_random``); or ``scenarios`` (a MovingAI ``.scen`` file or a list of (start, goal)
+    pairs) gives one task per episode, cycled (from the first after a seeded reset) or sampled.
+    ``randomize`` (or ``reset(options={"randomize": ...})``) draws the footprint scale, the mass and
+    the traction per episode from ``self.np_random`` and may replace ``init_noise``.
+
     ## Episode End
 
     ``terminated`` when the centre is within ``goal_tolerance`` of the goal cell's centre
     (``info["is_success"]``) or, with ``terminate_on_collision``, at the first collision.
-    ``truncated`` when ``time_limit`` simulated seconds have passed.
+    ``truncated`` when ``time_limit`` simulated seconds have passed (``episode_steps`` steps; the
+    registered ids set ``max_episode_steps`` to the same number).
 
     ## Info
 
@@ -98,27 +138,34 @@ class AGVGridEnv(gym.Env):
     AGV's centre to its projection on the path, now and over the episode; 0 goal-only), ``turns``
     (direction changes of the driven trajectory, counted on its 8-way quantised direction of travel
     like the plan's turns), ``pose`` ``(x, y, heading)`` in the paper's frame, ``velocity``
-    ``(speed, yaw_rate)``, ``time_s``.
+    ``(speed, yaw_rate)``, ``time_s``, ``cost`` (the step's safe-RL cost) and ``rewards`` (the
+    weighted reward terms of the step; zeros after reset).
 
     ## Arguments
 
     :class:`envs.config.EnvConfig` holds every argument with its default and rule (``default_config()``
     as a dict); a bad argument is a ``ValueError`` naming it. ``map`` (a ``GridMap``, a map
     file path, or random-map settings ``{"size": 20 or (h, w), "density": 0.2, "cell_size": 1.0}``
-    drawn at each reset), ``start``/``goal`` cells, ``waypoints`` or ``planner`` and
+    drawn at each reset), ``start``/``goal`` (cells, ``"corners"`` or ``"random"``), ``scenarios``,
+    ``scenario_order``, ``random_task_fraction``, ``waypoints`` or ``planner`` and
     ``planner_options``, ``footprint``, ``mass``, drive limits, ``n_rays``, ``ray_range``,
     ``n_waypoints``, ``physics_dt``, ``frame_skip``, ``time_limit``, ``terminate_on_collision``,
-    tolerances, ``reward_weights``, ``obs_mode``, ``render_mode`` ("rgb_array" or "human").
-    ``reset(options=...)`` takes ``map``, ``start``, ``goal`` and ``waypoints`` for one episode (a
-    ``map`` without ``waypoints`` drops the configured waypoints: the planner plans on it), checked by
-    the same rules. Waypoints must be free cells, each an 8-neighbour of the one before (``raw_waypoints=True``
+    tolerances, ``reward_weights``, ``obs_mode``, ``init_noise``, ``randomize``, ``render_mode``
+    ("rgb_array" or "human"; human warns when there is no display) and ``render_cell_px``.
+    ``reset(options=...)`` takes ``map``, ``start``, ``goal``, ``task`` (a (start, goal) pair, or
+    ``"corners"``/``"random"``), ``waypoints`` and ``randomize`` for one episode (a ``map`` without
+    ``waypoints`` drops the configured waypoints: the planner plans on it), checked by the same
+    rules; a task from the options or the scenarios whose cells are not connected is a ValueError
+    naming them. Waypoints must be free cells, each an 8-neighbour of the one before (``raw_waypoints=True``
     takes any free cells, e.g. a sparse route). The footprint must be clear of obstacles at the start pose.
 
     ## Version History
 
-    * v0: initial version.
+    * v0: initial version; later additions keep every v0 default episode unchanged: task words and
+      scenarios, ``info["cost"]`` and ``info["rewards"]``, ``obs_mode="goal"``, ``randomize``.
     """
 
+    #: ``render_fps`` of the class is the default step's; each instance sets its own, ``1 / (physics_dt * frame_skip)``
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 10}
 
     def __init__(self, **kwargs: Any):
@@ -129,21 +176,34 @@ class AGVGridEnv(gym.Env):
                                 max_yaw_rate=cfg.max_yaw_rate, max_accel=cfg.max_accel,
                                 max_yaw_accel=cfg.max_yaw_accel, traction=cfg.traction)
         self.n_rays, self.ray_range, self.n_waypoints = cfg.n_rays, cfg.ray_range, cfg.n_waypoints
+        self._base_spec = self.spec_agv
         self.physics_dt, self.frame_skip = cfg.physics_dt, cfg.frame_skip
         self.step_dt = self.physics_dt * self.frame_skip
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.step_dt}
+        self.max_episode_steps = episode_steps(cfg.time_limit, self.step_dt)
         self.time_limit, self.terminate_on_collision = cfg.time_limit, cfg.terminate_on_collision
         self.goal_tolerance, self.waypoint_tolerance = cfg.goal_tolerance, cfg.waypoint_tolerance
         self.obs_distance_clip, self.init_noise = cfg.obs_distance_clip, cfg.init_noise
         self.reward_weights = dict(cfg.reward_weights)
         self.obs_mode, self.planner, self.planner_options = cfg.obs_mode, cfg.planner, dict(cfg.planner_options)
         self.render_mode, self.render_cell_px = cfg.render_mode, cfg.render_cell_px
+        self.randomize = dict(cfg.randomize)
+        self.random_task_fraction = cfg.random_task_fraction
+        if self.render_mode == "human" and not has_display():
+            gym.logger.warn("render_mode='human' but no display was found (DISPLAY and WAYLAND_DISPLAY are unset): "
+                            "frames are drawn but no window can open; use render_mode='rgb_array' to get the frames")
 
         self._map_source: GridMap | RandomMapSpec = cfg.map
         self._start_cfg, self._goal_cfg = cfg.start, cfg.goal
         self._waypoints_cfg = list(cfg.waypoints) if cfg.waypoints is not None else None
+        self._scenarios = cfg.scenarios.tasks if cfg.scenarios is not None else None
+        self._scenario_order, self._scenario_next = cfg.scenario_order, 0
+        self._corner_cache: dict = {}
+        if cfg.scenarios is not None:
+            self._check_scenarios(cfg.scenarios)
         if isinstance(self._map_source, GridMap):  # check fixed-map arguments now, naming the argument
             self.grid: GridMap = self._map_source
-            self._resolve_task(self.grid, self._start_cfg, self._goal_cfg, self._waypoints_cfg)
+            self._resolve_task(self.grid, self._start_cfg, self._goal_cfg, self._waypoints_cfg, np.random.default_rng(0))
         else:  # a placeholder until reset draws the first map
             self.grid = self._draw_random_map(self._map_source, np.random.default_rng(0), None, None)
 
@@ -152,7 +212,9 @@ class AGVGridEnv(gym.Env):
         self._plan_cache: dict = {}
         self.world: World | None = None
         self._fig = None
+        self._scene: SceneRenderer | None = None
         self._pending_reset = True
+        self._time_limit_checked = False
 
     # --- the task ----------------------------------------------------------------------------------
     @staticmethod
@@ -160,10 +222,32 @@ class AGVGridEnv(gym.Env):
         r, c = cell
         return (r + grid.height if r < 0 else r, c + grid.width if c < 0 else c)
 
-    def _resolve_task(self, grid: GridMap, start: Cell | None, goal: Cell | None,
-                      waypoints: list[Cell] | None) -> tuple[Cell, Cell, list[Cell] | None]:
-        d_start, d_goal = default_task(grid)
+    def _check_scenarios(self, scen) -> None:
+        """Scenario cells on the map (fixed map) and the map size a .scen file names."""
+        src = self._map_source
+        shape = src.shape if isinstance(src, GridMap) else tuple(src.size)
+        if scen.shape is not None and tuple(scen.shape) != tuple(shape):
+            raise ValueError(f"scenarios {scen.source} are for a {scen.shape[0]}x{scen.shape[1]} map (rows x cols), "
+                             f"the env's map is {shape[0]}x{shape[1]}")
+        if isinstance(src, GridMap):
+            for i, (s_, g_) in enumerate(scen.tasks):
+                src.check_cell(self._norm_cell(src, s_), f"scenarios[{i}] start")
+                src.check_cell(self._norm_cell(src, g_), f"scenarios[{i}] goal")
+
+    def _corners(self, grid: GridMap) -> tuple[Cell, Cell]:
+        key = (grid.shape, grid.occupancy.tobytes())
+        task = self._corner_cache.get(key)
+        if task is None:
+            if len(self._corner_cache) > 64:
+                self._corner_cache.clear()
+            task = self._corner_cache[key] = corners_or_nearest(grid)
+        return task
+
+    def _resolve_task(self, grid: GridMap, start: Cell | str | None, goal: Cell | str | None,
+                      waypoints: list[Cell] | None, rng: np.random.Generator) -> tuple[Cell, Cell, list[Cell] | None]:
         if waypoints is not None:
+            if "random" in (start, goal):
+                raise ValueError("a 'random' start or goal cannot be combined with waypoints (they fix the task)")
             for i, cell in enumerate(waypoints):
                 grid.check_cell(self._norm_cell(grid, cell), f"waypoints[{i}]")
             waypoints = [self._norm_cell(grid, c) for c in waypoints]
@@ -172,10 +256,23 @@ class AGVGridEnv(gym.Env):
                 if problems:
                     raise ValueError(f"waypoints must be a path of neighbouring free cells (or pass raw_waypoints=True): "
                                      f"{problems[0]}")
-            start = waypoints[0] if start is None else start
-            goal = waypoints[-1] if goal is None else goal
-        start = grid.check_cell(self._norm_cell(grid, d_start if start is None else start), "start")
-        goal = grid.check_cell(self._norm_cell(grid, d_goal if goal is None else goal), "goal")
+            start = waypoints[0] if start in (None, "corners") else start
+            goal = waypoints[-1] if goal in (None, "corners") else goal
+        if start in (None, "corners") or goal in (None, "corners"):
+            c_start, c_goal = self._corners(grid)
+            start = c_start if start in (None, "corners") else start
+            goal = c_goal if goal in (None, "corners") else goal
+        frac = self.random_task_fraction
+        if start == "random" and goal == "random":
+            start, goal = random_task(grid, rng, frac)
+        elif start == "random":
+            goal = grid.check_cell(self._norm_cell(grid, goal), "goal")
+            start = random_partner(grid, goal, rng, frac)
+        elif goal == "random":
+            start = grid.check_cell(self._norm_cell(grid, start), "start")
+            goal = random_partner(grid, start, rng, frac)
+        start = grid.check_cell(self._norm_cell(grid, start), "start")
+        goal = grid.check_cell(self._norm_cell(grid, goal), "goal")
         if waypoints is not None and (waypoints[0] != start or waypoints[-1] != goal):
             raise ValueError(f"waypoints must run from start {start} to goal {goal}, got {waypoints[0]} .. {waypoints[-1]}")
         return start, goal, waypoints
@@ -226,6 +323,19 @@ class AGVGridEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         if self.obs_mode == "flat":
             self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        elif self.obs_mode == "goal":
+            sl = self.obs_slices
+            self._goal_obs_index = np.r_[sl["velocity"], sl["heading"], sl["rays"]]
+            src = self._map_source
+            (h, w), l = (src.shape, src.cell_size) if isinstance(src, GridMap) else (src.size, src.cell_size)
+            self._goal_low = np.zeros(2, dtype=np.float32)
+            self._goal_high = np.array([w * l, h * l], dtype=np.float32)
+            pos = spaces.Box(self._goal_low, self._goal_high, dtype=np.float32)
+            self.observation_space = spaces.Dict({
+                "observation": spaces.Box(low[self._goal_obs_index], high[self._goal_obs_index], dtype=np.float32),
+                "achieved_goal": pos,
+                "desired_goal": spaces.Box(self._goal_low, self._goal_high, dtype=np.float32),
+            })
         else:
             self.observation_space = spaces.Dict({
                 key: spaces.Box(lo.astype(np.float32), hi.astype(np.float32), dtype=np.float32)
@@ -234,32 +344,56 @@ class AGVGridEnv(gym.Env):
 
     # --- reset -----------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
-        """Start an episode; ``options`` may hold ``map``, ``start``, ``goal`` and ``waypoints`` for this episode."""
+        """Start an episode; ``options`` may hold ``map``, ``start``, ``goal``, ``task``, ``waypoints`` and ``randomize``."""
         super().reset(seed=seed)
+        if not self._time_limit_checked:
+            self._time_limit_checked = True
+            self._warn_outer_time_limit()
         if options is not None and not isinstance(options, dict):
             raise ValueError(f"reset options must be a dict with keys among {', '.join(RESET_OPTIONS)}, got {options!r}")
         options = dict(options or {})
         bad = sorted(str(k) for k in set(options) - set(RESET_OPTIONS))
         if bad:
             raise ValueError(f"reset options take keys {', '.join(RESET_OPTIONS)}; got unknown {bad}")
-        start_arg = TaskCell().check("options['start']", options["start"]) if "start" in options else self._start_cfg
-        goal_arg = TaskCell().check("options['goal']", options["goal"]) if "goal" in options else self._goal_cfg
+        if seed is not None:
+            self._scenario_next = 0
+        what = None  # where a task to check for connectivity came from
+        if "task" in options:
+            if "start" in options or "goal" in options:
+                raise ValueError("reset options: give either 'task' or 'start'/'goal', not both")
+            start_arg, goal_arg = TaskPair().check("options['task']", options["task"])
+            what = "reset options['task']"
+        else:
+            start_arg = TaskCell().check("options['start']", options["start"]) if "start" in options else self._start_cfg
+            goal_arg = TaskCell().check("options['goal']", options["goal"]) if "goal" in options else self._goal_cfg
+            if "start" in options or "goal" in options:
+                what = "reset options start/goal"
         if "waypoints" in options:
             wp = CellPath().check("options['waypoints']", options["waypoints"])
             wp_arg = list(wp) if wp is not None else None
         else:  # a new map without new waypoints: plan (or go goal-only) rather than reuse the configured path
             wp_arg = None if "map" in options else self._waypoints_cfg
+        if self._scenarios is not None and what is None and wp_arg is None:
+            n = len(self._scenarios)
+            if self._scenario_order == "sample":
+                k = int(self.np_random.integers(n))
+            else:
+                k, self._scenario_next = self._scenario_next % n, self._scenario_next + 1
+            start_arg, goal_arg = self._scenarios[k]
+            what = f"scenarios[{k}]"
         src = MapSource().check("options['map']", options["map"]) if "map" in options else self._map_source
         if isinstance(src, GridMap):
             grid = src
         else:
             h, w = src.size
-            s = self._norm_cell(GridMap(np.zeros((h, w), bool)), start_arg) if start_arg is not None else None
-            g = self._norm_cell(GridMap(np.zeros((h, w), bool)), goal_arg) if goal_arg is not None else None
+            s = self._norm_cell(GridMap(np.zeros((h, w), bool)), start_arg) if isinstance(start_arg, tuple) else None
+            g = self._norm_cell(GridMap(np.zeros((h, w), bool)), goal_arg) if isinstance(goal_arg, tuple) else None
             if wp_arg is not None:
                 s, g = s or wp_arg[0], g or wp_arg[-1]
             grid = self._draw_random_map(src, self.np_random, s, g)
-        start, goal, path = self._resolve_task(grid, start_arg, goal_arg, wp_arg)
+        start, goal, path = self._resolve_task(grid, start_arg, goal_arg, wp_arg, self.np_random)
+        if what is not None and path is None:
+            check_task(grid, start, goal, what)
         if path is None and self.planner is not None:
             path = self._plan(grid, start, goal)
         self.grid, self.start, self.goal = grid, start, goal
@@ -268,12 +402,13 @@ class AGVGridEnv(gym.Env):
         self._goal_xy, self._goal_arr = (gx, gy), np.array([gx, gy])
         self._wp = grid.centres(path) if path is not None else np.array([[gx, gy]])
         self._progress = PathProgress(self._wp if path is not None else None, (gx, gy), self.waypoint_tolerance)
+        noise = self._randomize_episode(options)
 
         sx, sy = grid.centre(start)
         target = tuple(self._wp[1]) if path is not None and len(path) > 1 else (gx, gy)
         heading = math.atan2(target[1] - sy, target[0] - sx) if (target[0], target[1]) != (sx, sy) else 0.0
         x, y = sx, sy
-        pn, hn = self.init_noise
+        pn, hn = noise
         if pn > 0 or hn > 0:
             for _ in range(100):
                 x = sx + float(self.np_random.uniform(-pn, pn))
@@ -292,7 +427,11 @@ class AGVGridEnv(gym.Env):
         if self.world is None:
             self.world = World(grid, self.spec_agv, self.physics_dt, (x, y, heading))
         else:
+            self.world.spec = self.spec_agv
             self.world.build(grid, (x, y, heading))
+        self._scene = None  # the static layer of the frames is drawn again for this episode
+        self._last_cost = 0.0
+        self._last_terms = dict.fromkeys(REWARD_TERMS, 0.0)
         self._last_xy = (x, y)
         self._distance = 0.0
         self._turns = 0
@@ -314,6 +453,46 @@ class AGVGridEnv(gym.Env):
         if self.render_mode == "human":
             self.render()
         return obs, self._info(x, y, heading)
+
+    def _randomize_episode(self, options: dict[str, Any]) -> tuple[float, float]:
+        """Draw this episode's AGV (footprint scale, mass, traction) from ``np_random``; return the start noise."""
+        if "randomize" in options:
+            rz = Randomization().check("options['randomize']", options["randomize"])
+            if "footprint" in rz:
+                c = self.config
+                for k in rz["footprint"]:
+                    check_tunnelling((c.footprint[0] * k, c.footprint[1] * k), c.max_speed, c.max_yaw_rate,
+                                     self.physics_dt, " (with the footprint scaled by options['randomize'])")
+            if "start_noise" in rz:
+                check_start_noise("options['randomize']['start_noise']", rz["start_noise"], self.grid.cell_size)
+        else:
+            rz = self.randomize
+        spec = self._base_spec
+        if rz:
+            changes: dict[str, float] = {}
+            if "footprint" in rz:
+                k = float(self.np_random.uniform(*rz["footprint"]))
+                changes.update(length=spec.length * k, width=spec.width * k)
+            for key in ("mass", "traction"):
+                if key in rz:
+                    changes[key] = float(self.np_random.uniform(*rz[key]))
+            spec = dataclasses.replace(spec, **changes)
+        self.spec_agv = spec
+        return rz.get("start_noise", self.init_noise)
+
+    def _warn_outer_time_limit(self) -> None:
+        """Warn once when gym.make's registered TimeLimit would end episodes before this env's own time_limit."""
+        spec = self.spec
+        if spec is None or not any(k in (spec.kwargs or {}) for k in _TIME_KEYS):
+            return
+        registered = gym.registry.get(spec.id)
+        limit = getattr(registered, "max_episode_steps", None)
+        if limit is not None and limit < self.max_episode_steps:
+            gym.logger.warn(
+                f"{spec.id} is registered with max_episode_steps={limit}, but this env's time_limit of "
+                f"{self.time_limit:g} s takes {self.max_episode_steps} steps: gym.make's TimeLimit truncates first "
+                f"unless you passed max_episode_steps to gym.make; pass max_episode_steps={self.max_episode_steps} "
+                "(or -1 for none) to match")
 
     def _clearance(self, x: float, y: float, heading: float) -> float:
         if self.world is not None and self.world.in_contact:
@@ -371,8 +550,12 @@ class AGVGridEnv(gym.Env):
         new_contact = w.contact_time - self._last_contact
         self._last_collisions, self._last_contact = w.collisions, w.contact_time
         reached = math.hypot(self._goal_xy[0] - x, self._goal_xy[1] - y) <= self.goal_tolerance
-        reward = (rw["progress"] * (phi - self._phi) + rw["collision"] * new_coll + rw["contact"] * new_contact
-                  + rw["time"] * self.step_dt + (rw["goal"] if reached else 0.0))
+        terms = {"progress": rw["progress"] * (phi - self._phi), "collision": rw["collision"] * new_coll,
+                 "contact": rw["contact"] * new_contact, "time": rw["time"] * self.step_dt,
+                 "goal": rw["goal"] if reached else 0.0}
+        reward = terms["progress"] + terms["collision"] + terms["contact"] + terms["time"] + terms["goal"]
+        self._last_terms = terms
+        self._last_cost = float(new_coll) + float(new_contact)
         self._phi = phi
         self._success = reached
         terminated = reached or (self.terminate_on_collision and new_coll > 0)
@@ -380,9 +563,31 @@ class AGVGridEnv(gym.Env):
         if terminated or truncated:
             self._pending_reset = True
         obs = self._observe(x, y, th)
+        info = self._info(x, y, th)
+        if self.obs_mode == "goal":
+            reward = float(self.compute_reward(obs["achieved_goal"], obs["desired_goal"], info))
         if self.render_mode == "human":
             self.render()
-        return obs, float(reward), bool(terminated), bool(truncated), self._info(x, y, th)
+        return obs, float(reward), bool(terminated), bool(truncated), info
+
+    @property
+    def compute_reward(self) -> Any:
+        """``compute_reward(achieved_goal, desired_goal, info)`` of ``obs_mode="goal"`` (no such attribute otherwise).
+
+        0 within ``goal_tolerance`` of the goal, else -1. Vectorised: ``achieved_goal`` and
+        ``desired_goal`` of shape (..., 2) give rewards of shape (...) (SB3's ``HerReplayBuffer``
+        relabels with it); ``info`` is not used. Other modes have no ``compute_reward`` at all, so
+        checkers do not take them for goal-conditioned envs.
+        """
+        if self.obs_mode != "goal":
+            raise AttributeError("compute_reward exists only with obs_mode='goal'")
+        return self._goal_reward
+
+    def _goal_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> np.ndarray | float:
+        d = np.linalg.norm(np.asarray(achieved_goal, dtype=np.float64) - np.asarray(desired_goal, dtype=np.float64),
+                           axis=-1)
+        r = -(d > self.goal_tolerance).astype(np.float64)
+        return float(r) if r.ndim == 0 else r
 
     # --- observation and info --------------------------------------------------------------------
     def _observe(self, x: float, y: float, heading: float) -> Any:
@@ -395,6 +600,11 @@ class AGVGridEnv(gym.Env):
         self._last_obs = obs
         if self.obs_mode == "flat":
             return obs
+        if self.obs_mode == "goal":
+            lo, hi = self._goal_low, self._goal_high
+            return {"observation": obs[self._goal_obs_index],
+                    "achieved_goal": np.clip(np.array([x, y], dtype=np.float32), lo, hi),
+                    "desired_goal": np.clip(self._goal_arr.astype(np.float32), lo, hi)}
         sl = self.obs_slices
         return {key: obs[sl[key]].copy() for key in sl}
 
@@ -420,6 +630,8 @@ class AGVGridEnv(gym.Env):
             "pose": (x, y, heading),
             "velocity": (v, yr),
             "time_s": w.time,
+            "cost": self._last_cost,
+            "rewards": dict(self._last_terms),
         }
 
     # --- state for trackers ----------------------------------------------------------------------
@@ -449,7 +661,6 @@ class AGVGridEnv(gym.Env):
         return np.asarray(self._trace)
 
     # --- rendering -------------------------------------------------------------------------------
-    # --- rendering -------------------------------------------------------------------------------
     def render(self) -> np.ndarray | None:
         """``rgb_array``: an (H*px, W*px, 3) uint8 frame; ``human``: draw it in a matplotlib window."""
         if self.render_mode is None:
@@ -472,11 +683,16 @@ class AGVGridEnv(gym.Env):
         return None
 
     def _frame(self) -> np.ndarray:
-        pose = self.world.pose if self.world is not None else None
-        rays = self._last_obs[self.obs_slices["rays"]].astype(np.float64) if pose is not None else None
-        return draw_scene(self.grid, self.start, self._goal_xy, self._wp if self.path is not None else None,
-                          self._progress.index, self.n_waypoints, np.asarray(self._trace), pose, rays, self._angles,
-                          (self.spec_agv.length, self.spec_agv.width), self.render_cell_px)
+        if self.world is None:  # before the first reset: the map alone
+            sc = SceneRenderer(self.grid, None, None, None, self.render_cell_px)
+            return sc.frame(0, self.n_waypoints, None, None, self._angles, (self.spec_agv.length, self.spec_agv.width))
+        if self._scene is None:  # once per episode: cells, start, goal and the path
+            self._scene = SceneRenderer(self.grid, self.start, self._goal_xy, self._wp if self.path is not None else None,
+                                        self.render_cell_px)
+        self._scene.extend_trace(self._trace)
+        rays = self._last_obs[self.obs_slices["rays"]].astype(np.float64)
+        return self._scene.frame(self._progress.index, self.n_waypoints, self.world.pose, rays, self._angles,
+                                 (self.spec_agv.length, self.spec_agv.width))
 
     def close(self) -> None:
         """Close the matplotlib window of the human render mode, if open."""
@@ -490,5 +706,6 @@ class AGVGridEnv(gym.Env):
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_fig"] = None
+        state["_scene"] = None
         state.pop("_im", None)
         return state

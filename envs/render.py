@@ -1,8 +1,17 @@
-"""Headless numpy drawing of the grid world: cells, path, waypoints, goal, trajectory, the AGV and its rays."""
+"""Headless numpy drawing of the grid world: cells, path, waypoints, goal, trajectory, the AGV and its rays.
+
+:class:`SceneRenderer` is what the env draws with: the static layer (cells, grid lines, start, goal,
+the path and its waypoints) is drawn once per episode, the driven trajectory is added segment by
+segment to a pixel list, and each frame copies the static layer and stamps the moving parts with
+vectorised numpy. Its frames are pixel for pixel those of :func:`draw_scene`, the plain reference
+that draws everything every time (``tests/test_render.py`` checks both against frames saved from it).
+"""
 
 from __future__ import annotations
 
 import math
+import os
+import sys
 
 import numpy as np
 
@@ -127,3 +136,131 @@ def draw_scene(grid: GridMap, start: Cell, goal_xy: tuple[float, float], waypoin
                                   0.8 * width)
         cv.polygon(front, AGV_FRONT)
     return cv.img
+
+
+def has_display() -> bool:
+    """Whether a window can open: always on macOS and Windows; on Linux and others, DISPLAY or WAYLAND_DISPLAY is set."""
+    if sys.platform == "darwin" or sys.platform.startswith("win"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _disc(radius: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column offsets of :meth:`Canvas._stamp`'s disc of ``radius`` pixels."""
+    offs = [(dr, dc) for dr in range(-radius, radius + 1) for dc in range(-radius, radius + 1)
+            if dr * dr + dc * dc <= radius * radius + radius]
+    a = np.array(offs, dtype=np.int64).reshape(-1, 2)
+    return a[:, 0], a[:, 1]
+
+
+_DISCS = {r: _disc(r) for r in range(4)}
+
+
+class SceneRenderer:
+    """Frames of one episode: the static layer once, then the trace, rays and AGV per frame (same pixels as draw_scene).
+
+    ``start`` and ``goal_xy`` may be None (a map alone, before the first reset); ``waypoints`` None when goal-only.
+    """
+
+    def __init__(self, grid: GridMap, start: Cell | None, goal_xy: tuple[float, float] | None,
+                 waypoints: np.ndarray | None, px: int):
+        cv = Canvas(grid.occupancy, grid.cell_size, px)
+        l = grid.cell_size
+        if start is not None:
+            cv.square(grid.centre(start), 0.3 * l, START)
+        if goal_xy is not None:
+            cv.square(goal_xy, 0.3 * l, GOAL)
+        if waypoints is not None:
+            cv.polyline(waypoints, PATH, 1)
+            cv.dots(waypoints, PATH, 2)
+        self.canvas = cv
+        self.static = cv.img
+        self.waypoints = None if waypoints is None else np.asarray(waypoints, dtype=float)
+        self._wp_px = None if waypoints is None else cv.to_px(waypoints)
+        H, W = self.static.shape[:2]
+        self._H, self._W = H, W
+        self._trace_mask = np.zeros(H * W, dtype=bool)
+        self._trace_idx: list[np.ndarray] = []
+        self._trace_cache: np.ndarray | None = np.empty(0, dtype=np.int64)
+        self._trace_n = 0  # trace points taken in
+        self._trace_last: np.ndarray | None = None  # pixel coordinates of the last point taken in
+
+    # --- pixel helpers ---------------------------------------------------------------------------
+    def _stamp_idx(self, cols: np.ndarray, rows: np.ndarray, radius: int) -> np.ndarray:
+        """Flat pixel indices of :meth:`Canvas._stamp` (the same pixels, unordered)."""
+        dr, dc = _DISCS[radius] if radius in _DISCS else _disc(radius)
+        r = np.floor(rows).astype(np.int64)[:, None] + dr[None, :]
+        c = np.floor(cols).astype(np.int64)[:, None] + dc[None, :]
+        ok = (r >= 0) & (r < self._H) & (c >= 0) & (c < self._W)
+        return (r[ok] * self._W + c[ok]).ravel()
+
+    @staticmethod
+    def _segment_points(p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
+        """The sample points :meth:`Canvas.polyline` stamps along the pixel segments p0[k] -> p1[k]."""
+        seg = p1 - p0
+        n = np.maximum(2, np.ceil(np.hypot(seg[:, 0], seg[:, 1]) * 2).astype(int))
+        pts = [p0[k] + np.linspace(0.0, 1.0, n[k])[:, None] * seg[k] for k in range(len(seg))]
+        return np.concatenate(pts) if pts else np.empty((0, 2))
+
+    # --- the trace -------------------------------------------------------------------------------
+    def extend_trace(self, trace: list | np.ndarray) -> None:
+        """Take in the trace points not seen yet (``trace`` is the whole episode's list so far)."""
+        n = len(trace)
+        if n <= self._trace_n:
+            return
+        new = self.canvas.to_px(np.asarray(trace[self._trace_n:n], dtype=float))
+        if self._trace_last is None:
+            idx = self._stamp_idx(new[:1, 0], new[:1, 1], 0) if n == 1 else np.empty(0, dtype=np.int64)
+            pts_from = new[:-1]
+            pts_to = new[1:]
+        else:
+            idx = np.empty(0, dtype=np.int64)
+            pts_from = np.vstack((self._trace_last[None, :], new[:-1]))
+            pts_to = new
+        if len(pts_to):
+            q = self._segment_points(pts_from, pts_to)
+            idx = np.concatenate((idx, self._stamp_idx(q[:, 0], q[:, 1], 0)))
+        idx = np.unique(idx)
+        fresh = idx[~self._trace_mask[idx]]
+        self._trace_mask[fresh] = True
+        if len(fresh):
+            self._trace_idx.append(fresh)
+            self._trace_cache = None
+        self._trace_last = new[-1]
+        self._trace_n = n
+
+    def _trace_pixels(self) -> np.ndarray:
+        if self._trace_cache is None:
+            self._trace_cache = np.concatenate(self._trace_idx) if self._trace_idx else np.empty(0, dtype=np.int64)
+            self._trace_idx = [self._trace_cache]
+        return self._trace_cache
+
+    # --- one frame -------------------------------------------------------------------------------
+    def frame(self, next_index: int, n_next: int, pose: tuple[float, float, float] | None, rays: np.ndarray | None,
+              angles: np.ndarray, footprint: tuple[float, float]) -> np.ndarray:
+        """A new (H*px, W*px, 3) uint8 frame: the static layer, the next waypoints, the trace, the rays and the AGV."""
+        img = self.static.copy()
+        flat = img.reshape(-1, 3)
+        if self._wp_px is not None:
+            i0 = min(next_index, len(self._wp_px) - 1)
+            p = self._wp_px[i0:i0 + n_next]
+            if len(p):
+                flat[self._stamp_idx(p[:, 0], p[:, 1], 3)] = NEXT
+        flat[self._trace_pixels()] = TRACE
+        if pose is not None:
+            x, y, th = pose
+            length, width = footprint
+            if rays is not None and len(rays):
+                ends = np.column_stack((x + rays * np.cos(th + angles), y + rays * np.sin(th + angles)))
+                p0 = np.repeat(self.canvas.to_px(np.array([(x, y)])), len(ends), axis=0)
+                q = self._segment_points(p0, self.canvas.to_px(ends))
+                flat[self._stamp_idx(q[:, 0], q[:, 1], 0)] = RAY
+            self.canvas.img = img
+            try:
+                self.canvas.polygon(footprint_corners(x, y, th, length, width), AGV)
+                front = footprint_corners(x + 0.4 * length * math.cos(th), y + 0.4 * length * math.sin(th), th,
+                                          0.2 * length, 0.8 * width)
+                self.canvas.polygon(front, AGV_FRONT)
+            finally:
+                self.canvas.img = self.static
+        return img

@@ -93,6 +93,9 @@ class PurePursuit:
     def __call__(self, obs: Any) -> np.ndarray:
         """Normalised action ``[speed, yaw_rate]`` from an observation (flat array or dict)."""
         if isinstance(obs, dict):
+            if "waypoints" not in obs:
+                raise ValueError("pure pursuit needs the waypoints of a flat or dict observation; obs_mode='goal' has "
+                                 "none")
             wp, v = np.asarray(obs["waypoints"]), float(obs["velocity"][0])
         else:
             if self.obs_slices is None:

@@ -12,6 +12,11 @@ rate per planner and width) and a figure (the same with 95% Wilson CIs). The dot
 the width at which the footprint's half diagonal reaches half a cell, ``W = 1 / sqrt(1 + aspect^2)``
 (in cell units): beyond it, turning in place in a cell next to an obstacle sweeps the corners of
 the footprint into the obstacle.
+
+The simulator refuses a footprint that touches an obstacle or the map edge at its start pose (the
+start cell's centre, facing the first waypoint). Such maps are left out of that width's sweep and
+counted in the table's ``maps`` column: the footprint cannot start there, so a run would measure
+nothing but the start.
 """
 
 from __future__ import annotations
@@ -30,7 +35,8 @@ import numpy as np  # noqa: E402
 
 from agv_aco.specs import split_specs  # noqa: E402
 from agv_aco.stats import Estimate, proportion_ci  # noqa: E402
-from envs.eval.cases import generated_cases  # noqa: E402
+from envs.env import AGVGridEnv  # noqa: E402
+from envs.eval.cases import MapCase, generated_cases  # noqa: E402
 from envs.eval.summary import summarize  # noqa: E402
 from envs.eval.sweep import DEFAULT_PLANNERS, run_sweep  # noqa: E402
 
@@ -42,6 +48,20 @@ NO_RUNS = dict.fromkeys(KEYS, proportion_ci(0, 0))
 
 def _pct(e: Estimate) -> str:
     return "n/a" if e.n == 0 else f"{100 * e.value:.0f}%"
+
+
+def fits_at_start(case: MapCase, footprint: tuple[float, float]) -> bool:
+    """Whether the simulator accepts the footprint at the case's start pose (the env's own check, on A*'s path)."""
+    env = AGVGridEnv(map=case.grid, start=case.start, goal=case.goal, footprint=footprint)
+    try:
+        env.reset(seed=0)
+    except ValueError as exc:
+        if "does not fit at the start" in str(exc):
+            return False
+        raise
+    finally:
+        env.close()
+    return True
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -64,11 +84,18 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     table: dict[float, dict[str, dict]] = {}
+    n_maps: dict[float, int] = {}
     failed = 0
     t0 = time.perf_counter()
     for w in widths:
         fp = (round(args.aspect * w, 4), w)
-        res = run_sweep(cases, specs, [args.seed], out / f"w{w:g}-a{args.aspect:g}.csv", workers=args.workers,
+        fitting = [c for c in cases if fits_at_start(c, fp)]
+        n_maps[w] = len(fitting)
+        if not fitting:
+            table[w] = {}
+            print(f"width {w:g} m (footprint {fp[0]:g} x {fp[1]:g}): fits at the start of none of the {len(cases)} maps")
+            continue
+        res = run_sweep(fitting, specs, [args.seed], out / f"w{w:g}-a{args.aspect:g}.csv", workers=args.workers,
                         env_kwargs={"footprint": fp}, progress=not args.quiet)
         table[w] = {r["planner"]: r for r in summarize(res.records, specs)}
         print(f"width {w:g} m (footprint {fp[0]:g} x {fp[1]:g}): {res.new} new runs, {time.perf_counter() - t0:.0f} s so far")
@@ -77,18 +104,19 @@ def main(argv: list[str] | None = None) -> int:
             print(f"width {w:g} m: {len(res.errors)} runs failed (not in the CSV); the first:\n{res.errors[0]}", file=sys.stderr)
     wall = time.perf_counter() - t0
 
-    head = "| width m | length m | " + " | ".join(f"`{s}` success / clean / collision rate" for s in specs) + " |"
-    lines = [head, "|" + "---:|" * (2 + len(specs))]
+    head = "| width m | length m | maps | " + " | ".join(f"`{s}` success / clean / collision rate" for s in specs) + " |"
+    lines = [head, "|" + "---:|" * (3 + len(specs))]
     for w in widths:
         cells = []
         for s in specs:
             r = table[w].get(s, NO_RUNS)
             cells.append(" / ".join(_pct(r[k]) for k in KEYS))
-        lines.append(f"| {w:g} | {args.aspect * w:.3g} | " + " | ".join(cells) + " |")
+        lines.append(f"| {w:g} | {args.aspect * w:.3g} | {n_maps[w]} | " + " | ".join(cells) + " |")
     md = "\n".join(lines)
     w_turn = 1.0 / math.sqrt(1.0 + args.aspect ** 2)
     note = (f"{args.maps} random {args.size}x{args.size} maps (density {args.density:g}), aspect {args.aspect:g}, "
-            f"{wall:.0f} s wall with {args.workers} workers; half diagonal = half a cell at W = {w_turn:.3f} m.")
+            f"{wall:.0f} s wall with {args.workers} workers; half diagonal = half a cell at W = {w_turn:.3f} m; "
+            "maps = the maps at whose start the footprint fits (the others cannot start and are left out).")
     print(note)
     print(md)
     (out / f"table-a{args.aspect:g}.md").write_text(note + "\n\n" + md + "\n", encoding="utf-8")

@@ -56,3 +56,16 @@ def test_module_entry_point_runs():
     out = subprocess.run([sys.executable, "-m", "envs.cli", "plan", "default", "--json"], capture_output=True, text=True,
                          check=True, cwd=ROOT)
     assert json.loads(out.stdout)["success"]
+
+
+def test_plan_time_is_labelled_warm_or_cold(capsys):
+    """By default the planner is warmed up first and the time says so; --cold times the first call and says what
+    it includes. The path is the same either way."""
+    assert main(["plan", "default", "--planner", "aco-improved", "--seed", "0"]) == 0
+    warm = capsys.readouterr().out.splitlines()
+    assert warm[0].endswith("ms (warm)")
+    assert main(["plan", "default", "--planner", "aco-improved", "--seed", "0", "--cold"]) == 0
+    cold = capsys.readouterr().out.splitlines()
+    assert "cold: includes loading or compiling" in cold[0] and cold[1] == warm[1]
+    assert main(["plan", "default", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["stats"]["timing"] == "warm"

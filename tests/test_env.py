@@ -230,17 +230,39 @@ def test_rgb_array_frame_shows_the_map() -> None:
     assert (frame == (220, 40, 40)).all(axis=2).sum() > 5  # the AGV is drawn
 
 
-def test_human_render_runs_headless(monkeypatch) -> None:
+def test_human_render_draws_each_step_into_one_figure(monkeypatch) -> None:
+    """Human mode draws on reset and every step (Gymnasium's rule) the frame rgb_array would return, in one figure."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    monkeypatch.setattr(plt, "pause", lambda *_: None)
-    env = gym.make("AGVGrid-v0", render_mode="human")
-    env.reset(seed=0)
-    env.step(np.zeros(2))
-    env.close()
+    pauses: list[float] = []
+    monkeypatch.setattr(plt, "pause", pauses.append)
+    before = set(plt.get_fignums())
+    human = gym.make("AGVGrid-v0", render_mode="human").unwrapped
+    twin = gym.make("AGVGrid-v0", render_mode="rgb_array").unwrapped
+    human.reset(seed=0)
+    twin.reset(seed=0)
+    new = set(plt.get_fignums()) - before
+    assert len(new) == 1 and len(pauses) == 1  # one window, drawn once by reset
+    fig = plt.figure(new.pop())
+
+    def shown() -> np.ndarray:
+        (image,) = [im for ax in fig.axes for im in ax.get_images()]
+        return np.array(image.get_array())
+
+    first = shown()
+    assert np.array_equal(first, twin.render())
+    for _ in range(5):
+        human.step(np.array([1.0, 0.0]))
+        twin.step(np.array([1.0, 0.0]))
+    assert set(plt.get_fignums()) - before == {fig.number} and len(pauses) == 6  # the same figure, once per step
+    assert np.array_equal(shown(), twin.render()) and not np.array_equal(shown(), first)  # the AGV moved on screen
+    assert human.render() is None
+    human.close()
+    assert set(plt.get_fignums()) == before  # close() closes the window
+    twin.close()
 
 
 def test_make_vec_and_sb3_make_vec_env() -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from agv_aco.experiments import protocols
 from agv_aco.experiments.tables import to_markdown, write_csv
 from agv_aco.maps import default_map, default_task, random_maps
 from agv_aco.plain import jsonable
+from agv_aco.planners import plan
 from envs.cli import main
 
 FAST = {"ants": 20, "iterations": 5}
@@ -65,6 +67,16 @@ def test_sweep_rho(task):
     grid, s, e = task
     rows = protocols.sweep_rho(grid, s, e, rhos=(0.1, 0.5), seeds=2, planners=("aco-improved",), **FAST)
     assert [r["rho"] for r in rows] == [0.1, 0.5]
+    for row in rows:  # each row is the mean of the same seeds planned directly with that rho
+        runs = [plan(grid, s, e, planner="aco-improved", seed=k, rho=row["rho"], **FAST) for k in range(2)]
+        for key in ("iterations_to_stable", "stuck_total"):
+            assert row[f"{key}_mean"] == pytest.approx(np.mean([r.stats[key] for r in runs])), key
+        assert row["length_mean"] == pytest.approx(np.mean([r.length for r in runs]))
+        assert row["turns_mean"] == pytest.approx(np.mean([r.turns for r in runs]))
+        assert row["astar"] == pytest.approx(22 + 8 * math.sqrt(2))  # the default map's optimum, 33.3137
+        assert row["gap_pct"] == pytest.approx(100 * (row["length_mean"] / row["astar"] - 1))
+    # rho reaches the colony: seeds 0 and 1 under rho 0.1 and 0.5 (20 ants, 5 iterations) get stuck 44 and 27 times
+    assert [r["stuck_total_mean"] for r in rows] == [44.0, 27.0]
 
 
 def test_tables_to_text(tmp_path):

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import envs.eval.rollout as rollout_module
-from agv_aco.maps import random_maps
+from agv_aco.maps import random_map, random_maps
 from envs.eval import summary, sweep
 from envs.eval.cases import generated_cases
 from envs.rl import (
@@ -67,8 +67,27 @@ def test_train_writes_model_config_and_log(models, obs):
     assert rows and set(rows[0]) == set(LOG_COLUMNS)
     assert [int(r["timesteps"]) for r in rows] == sorted(int(r["timesteps"]) for r in rows)
     evals = [r for r in rows if r["eval_success_rate"] != ""]
-    assert evals and 0.0 <= float(evals[-1]["eval_success_rate"]) <= 1.0
-    assert meta["final_eval"]["timesteps"] == meta["timesteps"]
+    assert [int(r["timesteps"]) for r in evals] == [128, 256]  # every eval_freq timesteps
+    final = meta["final_eval"]
+    assert final["timesteps"] == meta["timesteps"] == 256
+    for key in ("eval_success_rate", "eval_collisions", "eval_min_clearance"):  # the log and the JSON agree
+        assert float(evals[-1][key]) == pytest.approx(final[key], rel=1e-3), key
+
+
+def test_final_eval_describes_the_saved_model(tmp_path):
+    """The JSON's final evaluation is what the saved model does on the validation maps, re-run here.
+
+    ``eval_freq`` divides ``timesteps``: the evaluation due at the last rollout's end waits for PPO's
+    last update (it once ran before it and described the policy one update before the saved one).
+    """
+    cfg = tiny(eval_freq=128, eval_episodes=2)
+    train(cfg, tmp_path / "m.zip")
+    final = json.loads((tmp_path / "m.json").read_text())["final_eval"]
+    maps = random_maps(cfg.eval_episodes, cfg.eval_size, cfg.density, VAL_SEED_BASE)
+    again = episode_summary(evaluate_driver(load_driver(tmp_path / "m.zip"), maps, cfg.eval_time_limit))
+    assert final["timesteps"] == 256
+    assert final["eval_success_rate"] == again["success_rate"] and final["eval_collisions"] == again["collisions"]
+    assert final["eval_min_clearance"] == pytest.approx(again["min_clearance"], abs=1e-12)
 
 
 @pytest.mark.parametrize("obs", ["waypoints", "goal"])
@@ -79,8 +98,13 @@ def test_load_and_evaluate_on_held_out_maps(models, obs):
     maps = random_maps(2, 6, 0.2, TEST_SEED_BASE)
     recs = evaluate_driver(driver, maps, time_limit=5.0)
     assert len(recs) == 2 and [r.map_id for r in recs] == [g.name for g in maps] and all(r.driven for r in recs)
-    s = episode_summary(recs)
-    assert s["episodes"] == 2 and 0.0 <= s["success_rate"] <= 1.0 and s["collisions"] >= 0
+    s = episode_summary(recs)  # the means of the records
+    assert s["episodes"] == 2 and s["success_rate"] == np.mean([r.success for r in recs])
+    assert s["collisions"] == np.mean([r.collisions for r in recs])
+    assert s["min_clearance"] == pytest.approx(np.mean([r.min_clearance for r in recs]))
+    assert s["collision_free_rate"] == np.mean([r.collisions == 0 for r in recs])
+    again = evaluate_driver(load_driver(models[obs]), maps, time_limit=5.0)  # deterministic policy, seeded episodes
+    assert [_sim_row(r) for r in again] == [_sim_row(r) for r in recs]
     a = driver.act(np.zeros(driver.scale.shape, np.float32))
     assert a.shape == (2,) and np.all(np.abs(a) <= 1.0)
     with pytest.raises(ValueError, match="does not match"):
@@ -93,8 +117,8 @@ def test_evaluate_through_rollout_and_sweep(models, obs, tmp_path):
     spec = f"ppo:{models[obs]}"
     grid = random_maps(1, 6, 0.2, TEST_SEED_BASE)[0]
     rec = rollout.rollout(grid, (0, 0), (5, 5), spec, seed=0, env_kwargs={"time_limit": 5.0})
-    assert rec.driven and rec.planner == spec and rec.collisions >= 0 and math.isfinite(rec.min_clearance)
-    assert rec.plan_success
+    assert rec.driven and rec.planner == spec and rec.plan_success
+    assert rec.driven_length > 0 and math.isfinite(rec.min_clearance)
     if obs == "waypoints":  # drive another planner's path
         aco = rollout.rollout(grid, (0, 0), (5, 5), f"{spec}:planner=aco-improved", seed=0, env_kwargs={"time_limit": 5.0})
         assert aco.plan_success and aco.driven and aco.planned_length >= rec.planned_length - 1e-9
@@ -108,6 +132,16 @@ def test_evaluate_through_rollout_and_sweep(models, obs, tmp_path):
     assert {r.planner for r in res.records} == {"astar", spec}
     rows = {r["planner"]: r for r in summary.summarize(res.records)}
     assert rows[spec]["runs"] == 2 and rows[spec]["maps"] == 2
+    case = cases[0]  # the sweep's row is the rollout of that case, run here directly
+    swept = next(r for r in res.records if r.planner == spec and r.map_id == case.map_id)
+    direct = rollout.rollout(case.grid, case.start, case.goal, spec, 0, map_id=case.map_id, env_kwargs={"time_limit": 5.0})
+    assert _sim_row(swept) == _sim_row(direct)
+
+
+def _sim_row(rec) -> dict:
+    """A record's CSV row without the wall-clock timings (the rest is fixed by the seed); NaN as None."""
+    row = {k: v for k, v in rec.to_row().items() if k not in ("plan_time_s", "wall_time_s")}
+    return {k: None if isinstance(v, float) and math.isnan(v) else v for k, v in row.items()}
 
 
 def test_same_seed_same_model_other_seed_differs():
@@ -151,7 +185,12 @@ def test_training_maps_come_from_the_training_seed_range():
         obs, _ = env.reset(seed=s)
         assert np.all(np.abs(obs) <= 1.0 + 1e-6)  # scaled observations
         drawn.add(wrapper.map_seed)
-        assert 6 <= env.unwrapped.grid.height <= 8
+        grid = env.unwrapped.grid
+        assert 6 <= grid.height <= 8 and grid.width == grid.height
+        # the map is the random map of its seed: regenerated here from map_seed alone
+        again = random_map(grid.height, grid.width, wrapper.density, seed=wrapper.map_seed)
+        assert np.array_equal(grid.occupancy, again.occupancy)
+    assert len(drawn) == 5
     assert all(0 <= s < VAL_SEED_BASE for s in drawn)
     assert all(s < TEST_SEED_BASE for s in drawn)
 

@@ -3,13 +3,15 @@
 MovingAI passability follows the benchmark's rule: ``.``, ``G`` and ``S`` are free; ``@``, ``O``,
 ``T`` and ``W`` are blocked; any other character is an error. A plain text grid has one row per
 line of ``0`` (free) and ``1`` (obstacle) characters, optionally separated by spaces, tabs or
-commas; lines starting with ``#`` are comments. Inputs must be regular UTF-8 files of at most
+commas; lines starting with ``#`` are comments. Lines end at ``\n`` or ``\r\n`` only (no other
+character splits a row). Inputs must be regular UTF-8 files of at most
 :data:`agv_aco.validate.MAX_INPUT_BYTES` bytes (checked before reading).
 """
 
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +19,7 @@ import numpy as np
 from agv_aco.core.grid import GridMap
 from agv_aco.validate import MAX_INPUT_BYTES, input_file
 
+_SEPARATORS = re.compile(r"[ \t,]+")
 PASSABLE = frozenset(".GS")
 BLOCKED = frozenset("@OTW")
 
@@ -41,7 +44,12 @@ def read_lines(path: str | os.PathLike, what: str = "map file", max_bytes: int |
         raise MapFormatError(path, line, f"expected UTF-8 text, found the byte 0x{data[exc.start]:02x}") from None
     if "\x00" in text:
         raise MapFormatError(path, text[: text.index("\x00")].count("\n") + 1, "expected text, found a NUL byte")
-    return text.splitlines()
+    # lines end at "\n" (or "\r\n") only: str.splitlines would also split at \x0b, \x0c, \x1c-\x1e, \x85,
+    # \u2028 and \u2029, turning one row into two and putting every later line number off by one
+    lines = text.split("\n")
+    if lines and lines[-1] == "":
+        lines.pop()
+    return [ln[:-1] if ln.endswith("\r") else ln for ln in lines]
 
 
 def _header_int(path, lines: list[str], n: int, key: str) -> int:
@@ -84,7 +92,7 @@ def read_movingai_map(path: str | os.PathLike, cell_size: float = 1.0) -> GridMa
     if len(rows) != h:
         raise MapFormatError(path, 4 + min(len(rows), h) + 1,
                              f"expected {h} map rows (height {h}), found {len(rows)}")
-    occ = np.empty((h, w), dtype=bool)
+    occ = []  # rows checked before any allocation: a header's width alone (say 10**20) allocates nothing
     for r, row in enumerate(rows):
         row = row.rstrip("\r")
         if len(row) != w:
@@ -93,19 +101,20 @@ def read_movingai_map(path: str | os.PathLike, cell_size: float = 1.0) -> GridMa
         if bad is not None:
             raise MapFormatError(path, 5 + r, f"expected a MovingAI terrain character (free .GS, blocked @OTW) in column "
                                               f"{bad + 1}, found {row[bad]!r}")
-        occ[r] = [ch not in PASSABLE for ch in row]
-    return GridMap(occ, cell_size, Path(path).stem)
+        occ.append([ch not in PASSABLE for ch in row])
+    return GridMap(np.array(occ, dtype=bool), cell_size, Path(path).stem)
 
 
 def read_text_map(path: str | os.PathLike, cell_size: float = 1.0) -> GridMap:
     """Read a plain grid of 0 (free) / 1 (obstacle) rows."""
     rows: list[list[bool]] = []
     first_line: int | None = None
+    n = 0
     for n, raw in enumerate(read_lines(path), start=1):
-        line = raw.strip()
+        line = raw.strip(" \t")
         if not line or line.startswith("#"):
             continue
-        cells = line.replace(",", " ").split()
+        cells = _SEPARATORS.split(line)  # spaces, tabs, commas only: str.split() would take any Unicode space
         if len(cells) == 1:
             cells = list(cells[0])
         bad = [ch for ch in cells if ch not in ("0", "1")]
@@ -118,7 +127,7 @@ def read_text_map(path: str | os.PathLike, cell_size: float = 1.0) -> GridMap:
             first_line = n
         rows.append([ch == "1" for ch in cells])
     if not rows:
-        raise MapFormatError(path, None, "expected rows of 0/1 cells, found none")
+        raise MapFormatError(path, max(n, 1), "expected rows of 0/1 cells, found none")
     return GridMap(np.array(rows, dtype=bool), cell_size, Path(path).stem)
 
 

@@ -12,6 +12,7 @@ from agv_aco.planners.registry import (
     planner_info,
     planner_names,
     register_planner,
+    warm_up,
 )
 from agv_aco.planners.result import PlanResult, make_result
 
@@ -30,4 +31,4 @@ for _name, _changes in ABLATION_VARIANTS.items():
                      description=f"ablation: basic ACO with {_changes}")
 
 __all__ = ["AcoConfig", "PlanResult", "PlannerInfo", "SearchConfig", "astar", "dijkstra", "make_result",
-           "parse_planner_spec", "plan", "planner_info", "planner_names", "register_planner"]
+           "parse_planner_spec", "plan", "planner_info", "planner_names", "register_planner", "warm_up"]

@@ -15,6 +15,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from agv_aco.core.grid import Cell, GridMap
 from agv_aco.maps.catalog import resolve_map
 from agv_aco.planners.result import PlanResult
@@ -105,3 +107,13 @@ def plan(grid: GridMap | str | os.PathLike, start: Cell, goal: Cell, planner: st
     result.planner = planner
     result.stats.setdefault("time_s", time.perf_counter() - t0)
     return result
+
+
+#: the map :func:`warm_up` plans on: small enough to cost nothing once the kernels are loaded
+_WARM_GRID = GridMap(np.zeros((4, 4), dtype=bool))
+
+
+def warm_up(planner: str = "astar", **options: Any) -> None:
+    """Plan once on an empty 4x4 map with these options, so numba's kernels are loaded (or compiled) before a
+    timed run: the first call in a process pays for loading the cached kernels, not for planning."""
+    plan(_WARM_GRID, (0, 0), (3, 3), planner=planner, seed=0, **options)

@@ -13,9 +13,9 @@ import os
 import sys
 
 import agv_aco
-from envs.cli import evaluate, plan, planners, reproduce, train
+from envs.cli import drive, evaluate, plan, planners, reproduce, train
 
-COMMANDS = (plan, planners, reproduce, evaluate, train)
+COMMANDS = (plan, planners, reproduce, evaluate, train, drive)
 EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
 
 
@@ -48,6 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
 def run(parser: argparse.ArgumentParser, argv: list[str] | None = None) -> int:
     """Parse ``argv``, run the subcommand and map what happened to an exit code (see the module docstring)."""
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # the words given, for a command to record
     debug = bool(getattr(args, "debug", False))
     try:
         code = int(args.func(args) or 0)

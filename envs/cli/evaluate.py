@@ -1,21 +1,45 @@
-"""`agv-aco evaluate`: drive every planner's paths in the simulator over many maps; CSV rows and a summary."""
+"""`agv-aco evaluate`: drive every planner's paths in the simulator over many maps; CSV rows and a summary.
+
+Everything is checked before the first run (exit 2, nothing written): each spec's options and
+values, ``ppo:`` models (loaded once), ``--import`` modules, the numbers, the env arguments (one env
+built and reset per distinct set, so a footprint that does not fit at the start is caught), and the
+``--out`` / ``--summary`` paths. The CSV, its manifest and its lock are handled by
+:func:`envs.eval.sweep.run_sweep`; the summary is written atomically after the sweep.
+"""
 
 from __future__ import annotations
 
 import argparse
 import importlib
 import json
+import os
+import sys
+import tempfile
 import time
+from collections import Counter
 from pathlib import Path
+from typing import Any
 
+from agv_aco.planners import planner_info
+from agv_aco.planners.aco.colony import check_resources
+from agv_aco.planners.aco.config import AcoConfig
 from agv_aco.specs import parse_options, split_specs
+from agv_aco.validate import check_int, check_real, output_file
 from envs.cli.plan import parse_cell
-from envs.config import EnvConfig
-from envs.eval.cases import file_cases, generated_cases
-from envs.eval.specs import check_specs
+from envs.config import EnvConfig, env_rules
+from envs.env import AGVGridEnv
+from envs.eval.cases import MapCase, file_cases, generated_cases
+from envs.eval.manifest import RUN_OWNED_ENV, load_drivers, manifest_path
+from envs.eval.specs import EvalSpec, check_specs
+from envs.eval.store import lock_path
 from envs.eval.summary import summarize, summary_markdown
 from envs.eval.sweep import DEFAULT_PLANNERS, run_sweep
 from envs.rl.drivers import register_driver_kinds
+
+#: random maps are held in memory: --maps x --size cells above this are refused up front
+MAX_MAP_CELLS = 200_000_000
+#: env arguments that choose the task or the path, which every run takes from its map case and spec instead
+_TASK_ENV = ("raw_waypoints", "scenarios", "scenario_order", "random_task_fraction")
 
 
 def parse_size(text: str) -> int | tuple[int, int]:
@@ -32,12 +56,11 @@ def parse_size(text: str) -> int | tuple[int, int]:
 
 
 def parse_footprint(text: str) -> tuple[float, float]:
-    """``"0.6,0.4"`` -> (0.6, 0.4): length, width in metres."""
+    """``"0.6,0.4"`` -> (0.6, 0.4): length, width in metres, by the env's footprint rule (positive, finite)."""
     try:
-        a, b = (float(p) for p in text.replace("x", ",").split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a footprint LENGTH,WIDTH in m, got {text!r}") from None
-    return a, b
+        return env_rules()["footprint"].parse("--footprint", str(text))
+    except ValueError as exc:
+        raise ValueError(f"--footprint must be LENGTH,WIDTH in m: {exc}") from None
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -46,7 +69,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "evaluate", help="drive planners' paths in the physics simulator and measure safety",
         description="Plan with each planner spec on each map and seed, drive the path with the pure-pursuit tracker in "
                     "the pymunk AGV simulator, write one CSV row per run (flushed as it finishes; a rerun resumes, "
-                    "skipping the (map_id, planner, seed) rows already in the file) and print a per-planner summary "
+                    "skipping the (map_id, planner, seed) rows already in the file, only when the manifest beside it, "
+                    "OUT.manifest.json, records the same settings; new maps and planners may join; one evaluate per "
+                    "--out at a time, held by OUT.lock) and print a per-planner summary "
                     "with 95% confidence intervals. Maps: N random maps (top-left to bottom-right cell) and/or map "
                     "files (--map-files; start and goal: the free cells nearest the top-left and bottom-right corners "
                     "in the largest connected region, or a seeded random pair with --task random).",
@@ -65,7 +90,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--goal", type=parse_cell, help="goal cell ROW,COL on every map file (overrides --task)")
     p.add_argument("--seed", type=int, default=0, help="base seed: random maps S..S+N-1, run seeds S..S+K-1 (default 0)")
     p.add_argument("--seeds-per-map", type=int, default=1, help="runs per (map, planner), seeds S..S+K-1 (default 1)")
-    p.add_argument("--footprint", type=parse_footprint, default=(0.6, 0.4), help="AGV LENGTH,WIDTH in m (default 0.6,0.4)")
+    p.add_argument("--footprint", default="0.6,0.4", help="AGV LENGTH,WIDTH in m (default 0.6,0.4)")
     p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
                    help="extra AGVGridEnv argument, repeatable (e.g. --env max_speed=2 --env time_limit=200)")
     p.add_argument("--stuck-time", type=float, default=8.0,
@@ -73,7 +98,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="results/evaluate/runs.csv", help="CSV of runs (default results/evaluate/runs.csv)")
     p.add_argument("--resume", action="store_true", default=True,
                    help="resume an existing CSV: skip its (map_id, planner, seed) rows, append the rest (the default)")
-    p.add_argument("--overwrite", action="store_true", help="start a new CSV instead of resuming the existing one")
+    p.add_argument("--overwrite", action="store_true", help="replace the existing CSV and its manifest instead of resuming")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     p.add_argument("--import", dest="imports", action="append", default=[], metavar="MODULE",
                    help="import MODULE first (in every worker too): a module that registers driver kinds")
@@ -82,47 +107,179 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def _import_modules(modules: list[str]) -> None:
+    """``--import MODULE``: a module that cannot be imported (or raises on import) is bad input naming it."""
+    for m in modules:
+        try:
+            importlib.import_module(m)
+        except ImportError as exc:
+            raise ValueError(f"--import {m}: cannot import module {m!r}: {exc}") from None
+        except Exception as exc:
+            raise ValueError(f"--import {m}: module {m!r} raised {type(exc).__name__} on import: {exc}") from None
+
+
+def _workers(requested: int) -> int:
+    """``--workers``: >= 1; above the CPU count a warning on stderr and capped to it."""
+    n = check_int("--workers", requested, 1)
+    cpus = os.cpu_count() or 1
+    if n > cpus:
+        print(f"agv-aco evaluate: warning: --workers {n} is more than the {cpus} CPU(s) of this machine; "
+              f"using {cpus}", file=sys.stderr)
+        n = cpus
+    return n
+
+
+def run_env_kwargs(texts: list[str], footprint: str, command: str = "evaluate") -> dict[str, Any]:
+    """The env arguments of every run: ``--footprint`` and the typed ``--env KEY=VALUE`` items.
+
+    The map, task and path of a run come from its map case and planner, so ``--env`` may not set them;
+    and the tracker reads waypoints from the observation, which ``obs_mode=goal`` does not carry.
+    """
+    given = parse_options(texts, "an env argument (--env KEY=VALUE)")
+    for key in given:
+        if key == "footprint":
+            raise ValueError("--env footprint: give the footprint with --footprint LENGTH,WIDTH")
+        if key in RUN_OWNED_ENV + _TASK_ENV:
+            raise ValueError(f"--env {key}: {command} sets the map, task and path of each run itself (from the map "
+                             "and the planner spec); choose them with the map arguments, --task/--start/--goal")
+    try:
+        typed = EnvConfig.parse(given)
+    except ValueError as exc:
+        raise ValueError(f"--env: {exc}") from None
+    if typed.get("obs_mode") == "goal":
+        raise ValueError("--env obs_mode=goal: the path tracker reads the next waypoints from the observation, "
+                         "which obs_mode=goal does not carry; use flat or dict (a driver pins its own obs_mode)")
+    return {"footprint": parse_footprint(footprint), **typed}
+
+
+def _check_env(case: MapCase, env_kwargs: dict[str, Any], drivers: dict[str, Any]) -> None:
+    """Build and reset one env per distinct set of env arguments on the first map case (a driver's own arguments
+    override the sweep's), so cross-argument rules and a footprint that does not fit at the start fail up front."""
+    sets = [("the env arguments", dict(env_kwargs))]
+    for text, driver in drivers.items():
+        extra = dict(getattr(driver, "env_kwargs", None) or {})
+        if extra:
+            sets.append((f"the env arguments of spec {text!r}", {**env_kwargs, **extra}))
+    seen: list[dict[str, Any]] = []
+    for what, kw in sets:
+        if kw in seen:
+            continue
+        seen.append(kw)
+        try:
+            env = AGVGridEnv(map=case.grid, start=case.start, goal=case.goal, planner=None, **kw)
+            try:
+                env.reset(seed=0)
+            finally:
+                env.close()
+        except ValueError as exc:
+            raise ValueError(f"{what} (--footprint, --env) on map {case.map_id}: {exc}") from None
+
+
+def _check_planner_limits(parsed: list[EvalSpec], cases: list[MapCase]) -> None:
+    """ACO work and memory of each ACO spec on the largest map, estimated before any run (named limits)."""
+    big = max(cases, key=lambda c: c.grid.height * c.grid.width)
+    for es in parsed:
+        if es.kind != "planner":
+            continue
+        config = planner_info(es.name).configure(es.options)
+        if isinstance(config, AcoConfig):
+            try:
+                check_resources(config, big.grid.height, big.grid.width)
+            except ValueError as exc:
+                raise ValueError(f"bad spec {es.text!r} on map {big.map_id}: {exc}") from None
+
+
+def _output_paths(out_text: str, summary_text: str | None) -> tuple[Path, Path | None]:
+    """``--out`` and ``--summary`` checked before any run (folders made only here, after every other check)."""
+    out = output_file(out_text, "--out", create_parent=True)
+    output_file(manifest_path(out), "the manifest of --out")
+    output_file(lock_path(out), "the lock file of --out")
+    if summary_text is None:
+        return out, None
+    summary = output_file(summary_text, "--summary", create_parent=True)
+    if summary.suffix.lower() == ".json":
+        raise ValueError(f"--summary {summary}: the JSON is written beside it as {summary.with_suffix('.json').name}; "
+                         "give a .md (or .txt) path")
+    output_file(summary.with_suffix(".json"), "the JSON beside --summary")
+    taken = {out.resolve(), manifest_path(out).resolve(), lock_path(out).resolve()}
+    if summary.resolve() in taken or summary.with_suffix(".json").resolve() in taken:
+        raise ValueError(f"--summary {summary} would overwrite the results of --out {out}; give another path")
+    return out, summary
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to a temporary file beside ``path`` and rename it over ``path``."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        mask = os.umask(0)
+        os.umask(mask)
+        os.fchmod(fd, 0o666 & ~mask)  # mkstemp makes 0600; the summary is as readable as any other file
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
 def run(args: argparse.Namespace) -> int:
-    """Build the map cases, run the sweep (resuming), print the per-planner summary; 1 if any run raised."""
+    """Check every input, build the map cases, run the sweep (resuming), print the summary; 1 if any run raised."""
     register_driver_kinds()
-    for m in args.imports:
-        importlib.import_module(m)
+    _import_modules(args.imports)
     specs = split_specs(args.planners)
-    parsed = check_specs(specs)  # fail fast, naming the bad spec
-    if args.seeds_per_map < 1 or args.workers < 1:
-        raise ValueError("--seeds-per-map and --workers must be >= 1")
+    parsed = check_specs(specs)  # names and typed values, naming the bad spec
+    seeds_per_map = check_int("--seeds-per-map", args.seeds_per_map, 1, 1_000_000)
+    seed = check_int("--seed", args.seed, 0)
+    stuck_time = check_real("--stuck-time", args.stuck_time, 0.0, low_open=True)
+    workers = _workers(args.workers)
     n_maps = args.maps if args.maps is not None else (0 if args.map_files else 100)
-    if n_maps < 0:
-        raise ValueError("--maps must be >= 0")
-    cases = generated_cases(n_maps, args.size, args.density, args.seed) if n_maps else []
+    n_maps = check_int("--maps", n_maps, 0, 1_000_000)
+    h, w = (args.size, args.size) if isinstance(args.size, int) else args.size
+    check_int("--size (height)", h, 2, 10_000), check_int("--size (width)", w, 2, 10_000)
+    density = check_real("--density", args.density, 0.0, 1.0, high_open=True)
+    if n_maps * h * w > MAX_MAP_CELLS:
+        raise ValueError(f"--maps {n_maps} of --size {h}x{w} is {n_maps * h * w:,} cells, more than the limit of "
+                         f"{MAX_MAP_CELLS:,}; use fewer or smaller maps")
+    if (args.start or args.goal) and not args.map_files:
+        raise ValueError("--start and --goal apply to --map-files only (random maps run top-left to bottom-right)")
+    env_kwargs = run_env_kwargs(args.env, args.footprint)
+    cases = generated_cases(n_maps, (h, w), density, seed) if n_maps else []
     if args.map_files:
-        cases += file_cases(args.map_files, args.task, args.seed, args.start, args.goal)
+        cases += file_cases(args.map_files, args.task, seed, args.start, args.goal)
     if not cases:
         raise ValueError("no maps: give --maps N and/or --map-files")
-    env_kwargs = {"footprint": tuple(args.footprint), **EnvConfig.parse(parse_options(args.env, "an env argument"))}
-    seeds = list(range(args.seed, args.seed + args.seeds_per_map))
+    ids = [c.map_id for c in cases]
+    dup = sorted(i for i, n in Counter(ids).items() if n > 1)
+    if dup:
+        raise ValueError(f"map id {dup[0]!r} is given twice (two map files with the same name?); rename one")
+    _check_planner_limits(parsed, cases)
+    drivers = load_drivers(parsed)  # ppo:/missing.zip and friends: loaded once, here
+    _check_env(cases[0], env_kwargs, drivers)
+    out, summary = _output_paths(args.out, args.summary)
+
+    seeds = list(range(seed, seed + seeds_per_map))
     t0 = time.perf_counter()
-    res = run_sweep(cases, specs, seeds, args.out, workers=args.workers, env_kwargs=env_kwargs,
-                      stuck_time_s=args.stuck_time, overwrite=args.overwrite, progress=not args.quiet,
-                      modules=args.imports)
+    res = run_sweep(cases, specs, seeds, out, workers=workers, env_kwargs=env_kwargs, stuck_time_s=stuck_time,
+                    overwrite=args.overwrite, progress=not args.quiet, modules=args.imports, drivers=drivers)
     wall = time.perf_counter() - t0
     texts = [p.text for p in parsed]
     keys = {(c.map_id, sp, s) for c in cases for sp in texts for s in seeds}
     mine = [r for r in res.records if (r.map_id, r.planner, int(r.seed)) in keys]
     rows = summarize(mine, texts)
     md = summary_markdown(rows)
-    fp = args.footprint
+    fp = env_kwargs["footprint"]
     head = (f"{len(cases)} maps x {len(specs)} planners x {len(seeds)} seeds, footprint {fp[0]:g} x {fp[1]:g} m: "
-            f"{res.new} new runs, {res.skipped} already in {args.out}, {wall:.1f} s wall with {args.workers} worker(s). "
+            f"{res.new} new runs, {res.skipped} already in {out}, {wall:.1f} s wall with {workers} worker(s). "
             "Values: mean or rate [95% CI]; collision and clearance figures over driven runs; (ok) = successful runs.")
     print(head)
     print(md)
-    if args.summary:
-        out = Path(args.summary)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(head + "\n\n" + md + "\n", encoding="utf-8")
+    if summary is not None:
         plain = [{k: (v.__dict__ if hasattr(v, "low") else v) for k, v in r.items()} for r in rows]
-        out.with_suffix(".json").write_text(json.dumps({"wall_time_s": wall, "rows": plain}, indent=1, default=str))
+        _write_atomic(summary.with_suffix(".json"), json.dumps({"wall_time_s": wall, "rows": plain}, indent=1,
+                                                               default=str) + "\n")
+        _write_atomic(summary, head + "\n\n" + md + "\n")
     for e in res.errors:
         print(f"error: {e}")
     return 1 if res.errors else 0

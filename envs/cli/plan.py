@@ -7,7 +7,7 @@ import json
 
 from agv_aco.core.grid import Cell
 from agv_aco.maps import default_task, resolve_map
-from agv_aco.planners import plan, planner_info, planner_names
+from agv_aco.planners import plan, planner_info, planner_names, warm_up
 from agv_aco.plotting import plot_paths
 from agv_aco.specs import parse_options
 from agv_aco.validate import output_file
@@ -43,7 +43,9 @@ def add_parser(sub) -> None:
         "plan", help="plan one path on a map",
         description="Plan a path from START to GOAL on MAP (a MovingAI .map or 0/1 text file, or 'default'). "
                     "Cells are ROW,COL with row 0 the top row. Start and goal default to the top-left and "
-                    "bottom-right cells.",
+                    "bottom-right cells. Options are typed by the planner's rules (booleans: true/false/yes/no/1/0); "
+                    "every input, and --plot's folder, is checked before planning. Exit codes: 0 a path; 1 no path; "
+                    "2 bad input; 3 internal error.",
     )
     p.add_argument("map", metavar="MAP", help="map file, or 'default' for the built-in 20x20 map")
     p.add_argument("--start", type=parse_cell, help="start cell ROW,COL (default: top-left)")
@@ -54,6 +56,9 @@ def add_parser(sub) -> None:
                    help="planner option, repeatable (e.g. -o corner_cutting=true -o ants=80)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="OUT.png", help="write a figure of the map and the path")
+    p.add_argument("--cold", action="store_true",
+                   help="time the first call (loading, or compiling, numba's kernels included) instead of warming "
+                        "the planner up on a 4x4 map first")
     p.set_defaults(func=run)
 
 
@@ -65,7 +70,10 @@ def run(args: argparse.Namespace) -> int:
     grid = resolve_map(args.map)
     d_start, d_goal = default_task(grid)
     start, goal = args.start or d_start, args.goal or d_goal
+    if not args.cold:
+        warm_up(args.planner, **options)
     result = plan(grid, start, goal, planner=args.planner, seed=args.seed, **options)
+    result.stats["timing"] = "cold: includes loading or compiling numba's kernels" if args.cold else "warm"
     if plot:
         title = f"{args.planner}: length {result.length:.3f}, {result.turns} turns" if result.success else \
             f"{args.planner}: no path"
@@ -74,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(result.to_dict()))
     elif result.success:
         print(f"{args.planner}: length {result.length:.4f}, {result.turns} turns, {len(result.path)} cells, "
-              f"{result.stats['time_s'] * 1000:.2f} ms")
+              f"{result.stats['time_s'] * 1000:.2f} ms ({result.stats['timing']})")
         print(" ".join(f"{r},{c}" for r, c in result.path))
     else:
         print(f"{args.planner}: no path ({result.reason})")

@@ -3,12 +3,23 @@
 Runs basic and improved ACO with the same seeds on the default 20x20 map (30 seeds, M = 50,
 NC_max = 50), prints Table 2 beside the paper's numbers, runs the same comparison across random maps,
 optionally the ablation, and writes CSV / JSON / Markdown tables and PNG figures to ``--out``.
+
+Output policy: every argument, the map, the task and the output folder are checked before the first
+run. A non-empty ``--out`` is refused unless ``--overwrite`` (which first removes the files this
+command writes, ``summary.json`` first, and leaves any other file alone). Each table file is written
+atomically (a temporary file renamed into place) and ``summary.json`` is written last, so a folder
+with a ``summary.json`` holds a complete run. Exit 1 when the goal is unreachable under the basic or
+the improved rules (nothing is written) or when both planners fail on every seed (an empty Table 2;
+one planner failing on every seed is a finding, reported on stderr and in ``failed_planners``);
+exit 2 for a degenerate task (start equals goal, e.g. a 1x1 map) or any other bad input.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -21,10 +32,20 @@ from agv_aco.experiments import protocols
 from agv_aco.experiments.tables import fmt, to_markdown, write_csv
 from agv_aco.maps import default_task, random_maps, resolve_map
 from agv_aco.plain import jsonable
-from agv_aco.planners import parse_planner_spec
+from agv_aco.planners import parse_planner_spec, planner_info
+from agv_aco.planners.aco.colony import check_resources
 from agv_aco.planners.aco.pheromone import initial_pheromone
 from agv_aco.plotting import plot_convergence, plot_initial_pheromone, plot_path_panels
+from agv_aco.validate import Int, output_dir
 from envs.cli.plan import parse_cell
+
+#: every file this command writes into --out (what --overwrite removes; summary.json marks a complete run)
+SUMMARY = "summary.json"
+TABLE_STEMS = ("table2", "baselines", "multimap", "multimap_summary", "multimap_ratios", "ablation")
+FIGURES = ("figure7_paths.png", "convergence.png", "initial_pheromone.png")
+OUTPUTS = (SUMMARY, *(f"{stem}{ext}" for stem in TABLE_STEMS for ext in (".csv", ".json", ".md")), *FIGURES)
+#: argument ranges, checked before any run (ants and iterations as AcoConfig takes them)
+RANGES = {"seeds": Int(1, 10_000), "ants": Int(1, 100_000), "iterations": Int(1, 100_000), "maps": Int(0, 10_000)}
 
 
 def add_parser(sub) -> None:
@@ -33,7 +54,12 @@ def add_parser(sub) -> None:
         "reproduce", help="reproduce the paper's Table 2 (the main job)",
         description="Reproduce the paper's Table 2: basic vs improved ACO over SEEDS runs on one map (default: the "
                     "built-in 20x20 map, corner to corner), the same across random 20x20 maps, and optionally the "
-                    "ablation. Prints the tables and writes CSV/JSON/Markdown and figures to --out.",
+                    "ablation. Prints the tables and writes CSV/JSON/Markdown and figures to --out. "
+                    "Output policy: everything (arguments, map, task, --out) is checked before the first run; a "
+                    "non-empty --out is refused unless --overwrite; summary.json is written last and atomically, so "
+                    "a folder with a summary.json holds a complete run. Exit codes: 0 done; 1 the goal is "
+                    "unreachable under the basic or improved rules, or both planners failed on every seed; 2 bad input "
+                    "(including a degenerate task: start equals goal, e.g. a 1x1 map); 3 internal error.",
     )
     p.add_argument("--map", default="default", help="map file or 'default' (the built-in 20x20 map)")
     p.add_argument("--start", type=parse_cell, help="start cell ROW,COL (default: top-left)")
@@ -45,7 +71,11 @@ def add_parser(sub) -> None:
     p.add_argument("--ablation", action="store_true", help="also run the ablation (each improvement alone, all, all but one)")
     p.add_argument("--basic", default="aco-basic", help="basic planner spec NAME[:key=value...] (default aco-basic)")
     p.add_argument("--improved", default="aco-improved", help="improved planner spec (default aco-improved)")
-    p.add_argument("--out", default="results/reproduce", help="output folder (default results/reproduce)")
+    p.add_argument("--out", default="results/reproduce",
+                   help="output folder (default results/reproduce); must be missing or empty unless --overwrite")
+    p.add_argument("--overwrite", action="store_true",
+                   help="reuse a non-empty --out: remove the files this command writes there (summary.json first), "
+                        "keep any other file")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -74,26 +104,95 @@ def format_table2(rows: list[dict[str, Any]]) -> list[dict[str, str]]:
     return out
 
 
+def _atomic_write(path: Path, write: Any) -> None:
+    """Call ``write(tmp_path)`` on a temporary file beside ``path``, then rename it into place (never half a file)."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")  # not mkstemp: keep the umask's file mode
+    try:
+        write(Path(tmp))
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _write_text(path: Path, text: str) -> None:
+    _atomic_write(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+
+
 def _save(rows: list[dict[str, Any]], out: Path, stem: str, md: str) -> None:
-    write_csv(rows, out / f"{stem}.csv")
-    (out / f"{stem}.json").write_text(json.dumps(jsonable(rows), indent=1))
-    (out / f"{stem}.md").write_text(md + "\n", encoding="utf-8")
+    _atomic_write(out / f"{stem}.csv", lambda tmp: write_csv(rows, tmp))
+    _write_text(out / f"{stem}.json", json.dumps(jsonable(rows), indent=1))
+    _write_text(out / f"{stem}.md", md + "\n")
+
+
+def check_out(path: str, overwrite: bool) -> Path:
+    """The output folder, checked before any work: a file is an error; a non-empty folder needs ``overwrite``."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} is a file, expected a folder (choose another --out)")
+    if out.is_dir() and any(out.iterdir()) and not overwrite:
+        raise ValueError(f"--out {out} is not empty; pass --overwrite to replace the results in it, or choose "
+                         "another --out")
+    if not out.exists():
+        parent = next((q for q in out.absolute().parents if q.exists()), None)
+        if parent is None or not parent.is_dir():
+            raise ValueError(f"--out {out} cannot be made: {parent} is a file, not a folder")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise ValueError(f"--out {out} cannot be made: {parent} is not writable")
+    elif not os.access(out, os.W_OK | os.X_OK):
+        raise ValueError(f"--out {out} is not writable")
+    return out
+
+
+def _clear_outputs(out: Path) -> None:
+    """Remove what an earlier run wrote (summary.json first, so a half-replaced folder never looks complete)."""
+    for name in OUTPUTS:
+        target = out / name
+        if target.is_dir() and not target.is_symlink():
+            raise ValueError(f"--out {out}: {target} is a folder where this command writes a file; remove it")
+        target.unlink(missing_ok=True)
+
+
+def check_task(grid: Any, start: Any, goal: Any, specs: list[tuple[str, dict[str, Any]]]) -> str | None:
+    """Refuse a degenerate task (ValueError); the reason the goal is unreachable under some rules, or None."""
+    start, goal = grid.check_cell(start, "start"), grid.check_cell(goal, "goal")
+    if start == goal:
+        raise ValueError(f"start and goal are the same cell {start} on the {grid.height}x{grid.width} map "
+                         f"{grid.name or ''}: there is nothing to compare (give another --start/--goal or a larger map)")
+    for name, opts in specs:
+        check_resources(planner_info(name).configure(opts), grid.height, grid.width)
+    for cc, rules in ((True, "the basic rules (corner cutting)"), (False, "the improved rules (the forbidden grid)")):
+        if not np.isfinite(protocols.astar_optimum(grid, start, goal, cc)):
+            return f"the goal {goal} is unreachable from the start {start} under {rules} on {grid.name or 'the map'}"
+    return None
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the protocol, print the tables and write tables and figures to ``args.out``; 0 on success."""
+    """Run the protocol, print the tables and write tables and figures to ``args.out`` (see the module docstring)."""
     t0 = time.perf_counter()
-    if args.seeds < 1 or args.maps < 0:
-        raise ValueError("--seeds must be >= 1 and --maps >= 0")
+    for name, rule in RANGES.items():
+        rule.check(f"--{name}", getattr(args, name))
+    bname, bopts = parse_planner_spec(args.basic)
+    iname, iopts = parse_planner_spec(args.improved)
+    out = check_out(args.out, args.overwrite)
     grid = resolve_map(args.map)
     d_start, d_goal = default_task(grid)
     start, goal = args.start or d_start, args.goal or d_goal
-    bname, bopts = parse_planner_spec(args.basic)
-    iname, iopts = parse_planner_spec(args.improved)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    base = {"ants": args.ants, "iterations": args.iterations}
+    specs = [(bname, {**base, **bopts}), (iname, {**base, **iopts}),
+             *((p, {**base, **o}) for p, o in protocols.BASELINES.values())]
+    if args.ablation:
+        specs += [(p, {**base, **o}) for p, o in protocols.ABLATION.values()]
+    unreachable = check_task(grid, start, goal, specs)
+    if unreachable:
+        print(f"agv-aco reproduce: {unreachable}; nothing to compare, nothing written", file=sys.stderr)
+        return 1
+    output_dir(out, "--out")
+    _clear_outputs(out)
     progress = not args.quiet
-    command = "agv-aco reproduce " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else "agv-aco reproduce"
+    words = list(getattr(args, "argv", sys.argv[1:]))
+    words = words[words.index("reproduce") + 1:] if "reproduce" in words else []
+    command = " ".join(["agv-aco reproduce", *(shlex.quote(w) for w in words)])
 
     t2 = protocols.table2(grid, start, goal, args.seeds, args.ants, args.iterations, bname, iname, bopts, iopts, progress)
     shown = format_table2(t2.rows)
@@ -161,7 +260,13 @@ def run(args: argparse.Namespace) -> int:
         print(md)
         _save(rows, out, "ablation", md)
         summary["ablation"] = rows
+    failed = [n for n, rs in ((bname, t2.basic), (iname, t2.improved)) if not any(r.success for r in rs.results)]
+    summary["failed_planners"] = failed
+    summary["complete"] = True
     summary["wall_time_s"] = time.perf_counter() - t0
-    (out / "summary.json").write_text(json.dumps(jsonable(summary), indent=1))
+    _write_text(out / SUMMARY, json.dumps(jsonable(summary), indent=1))  # last: marks a complete run
     print(f"\nwrote {out}/ in {summary['wall_time_s']:.1f} s")
-    return 0
+    if failed:  # a finding when one planner fails (basic ants die); an empty table when both do
+        print(f"agv-aco reproduce: {' and '.join(failed)} found no path on any of the {args.seeds} seeds"
+              + ("; Table 2 is empty" if len(failed) == 2 else ""), file=sys.stderr)
+    return 1 if len(failed) == 2 else 0

@@ -8,7 +8,7 @@ import json
 import math
 
 from envs.rl.config import TrainConfig
-from envs.rl.train import train
+from envs.rl.train import check_model_out, train
 
 DEFAULT_TIMESTEPS = 1_000_000
 
@@ -40,12 +40,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Train PPO on AGVGrid with a new seeded random map every episode (sides 8..16, density 0.2) "
                     "and evaluate it periodically on held-out 20x20 maps. --obs waypoints: the agent sees the A* "
                     "waypoints (learned tracking); --obs goal: only the goal and its rays (end-to-end navigation). "
-                    "Writes OUT (.zip model), OUT with .json (config and results) and .csv (learning curve).",
+                    "Writes OUT (.zip model), OUT with .json (config and results) and .csv (learning curve). "
+                    "Every argument and OUT are checked before training starts: OUT must end in .zip and not be a "
+                    "folder, its folder is made if missing and must be writable, and an existing model (or its "
+                    ".json/.csv) is refused unless --overwrite (exit 2).",
     )
     p.add_argument("--timesteps", type=_positive_int, default=DEFAULT_TIMESTEPS,
                    help=f"environment steps (default {DEFAULT_TIMESTEPS:,}: under 15 min on a 2-core machine)")
     p.add_argument("--seed", type=_seed, default=0, help="seed of the policy, the envs and the training maps (default 0)")
     p.add_argument("--out", required=True, metavar="PATH.zip", help="where to save the model (.zip)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing model at --out (and its .json/.csv)")
     p.add_argument("--obs", choices=("waypoints", "goal"), default="waypoints",
                    help="what the agent sees (default waypoints)")
     p.add_argument("--n-envs", type=_positive_int, default=None, help="vectorised envs (default 8)")
@@ -55,17 +59,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="timesteps between held-out evaluations, 0 for none (default 50000)")
     p.add_argument("--eval-episodes", type=_positive_int, default=None, help="held-out maps per evaluation (default 10)")
     p.add_argument("--verbose", action="store_true", help="print SB3's progress tables")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Train and print a one-line summary (or raise ValueError for bad settings)."""
-    if not str(args.out).endswith(".zip"):
-        raise ValueError(f"--out must end in .zip, got {args.out!r}")
-    missing = [m for m in ("stable_baselines3", "torch") if importlib.util.find_spec(m) is None]
-    if missing:
-        raise ValueError(f"training needs the rl extra ({', '.join(missing)} missing): pip install torch==2.13.0 "
-                         "&& pip install -e '.[rl]'")
     kw = {"timesteps": args.timesteps, "seed": args.seed, "obs": args.obs}
     for name in ("n_envs", "n_steps", "batch_size", "eval_freq", "eval_episodes"):
         if getattr(args, name) is not None:
@@ -73,7 +72,14 @@ def run(args: argparse.Namespace) -> int:
     cfg = TrainConfig(**kw)
     if "batch_size" not in kw and (cfg.n_steps * cfg.n_envs) % cfg.batch_size:
         cfg.batch_size = math.gcd(cfg.n_steps * cfg.n_envs, cfg.batch_size)
-    result = train(cfg.validate(), args.out, verbose=1 if args.verbose else 0)
+    cfg.validate()  # every range (batch_size dividing n_steps * n_envs among them) before any training
+    check_model_out(args.out, args.overwrite)  # last of the checks: it may make --out's folder
+    missing = [m for m in ("stable_baselines3", "torch") if importlib.util.find_spec(m) is None]
+    if missing:
+        raise ValueError(f"training needs the rl extra ({', '.join(missing)} missing): pip install torch==2.13.0 "
+                         "&& pip install -e '.[rl]'")
+    result = train(cfg, args.out, verbose=1 if args.verbose else 0, overwrite=args.overwrite,
+                   progress=not args.quiet)
     ev = result["final_eval"]
     msg = {"out": str(args.out), "obs": args.obs, "timesteps": result["timesteps"], "wall_s": result["wall_s"],
            "final_eval_success_rate": ev.get("eval_success_rate"), "final_eval_collisions": ev.get("eval_collisions")}

@@ -211,11 +211,18 @@ def read_manifest(path: str | os.PathLike) -> dict[str, Any] | None:
     return m
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def write_manifest(path: str | os.PathLike, manifest: Mapping[str, Any]) -> None:
     """Write the manifest atomically (a temporary file renamed over it), so a killed sweep leaves the old or the new."""
     p = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=p.parent)
     try:
+        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; a results file is as readable as any other
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             json.dump(manifest, f, indent=1, sort_keys=True)
             f.write("\n")

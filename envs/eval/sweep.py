@@ -4,6 +4,12 @@
 one row dict out), writes each row to the CSV (:mod:`envs.eval.store`) and flushes it as it finishes,
 and on a rerun skips the keys ``(map_id, planner, seed)`` already in the file (resume), so an
 interrupted sweep keeps its rows and never repeats one.
+
+The CSV is trusted only with its manifest (:mod:`envs.eval.manifest`, ``runs.csv.manifest.json``,
+written atomically before the first row): a rerun resumes only when the manifests agree (new maps
+and specs may join), a CSV with rows but no manifest is refused (this tool did not write it), and
+``overwrite`` replaces both. The whole sweep holds ``flock`` on ``runs.csv.lock``, so a second
+sweep on the same CSV is refused instead of writing every row twice.
 """
 
 from __future__ import annotations
@@ -13,9 +19,11 @@ import multiprocessing as mp
 import os
 import sys
 import traceback
+from collections import Counter
 from collections.abc import Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -23,11 +31,21 @@ from tqdm import tqdm
 
 from agv_aco.core.grid import GridMap
 from agv_aco.plain import csv_text
+from agv_aco.validate import check_real
 from envs.eval.cases import MapCase
-from envs.eval.drivers import driver_kinds, register_driver_kind
+from envs.eval.drivers import Driver, driver_kinds, register_driver_kind
+from envs.eval.manifest import (
+    build_manifest,
+    load_drivers,
+    manifest_differences,
+    manifest_path,
+    merge_manifests,
+    read_manifest,
+    write_manifest,
+)
 from envs.eval.rollout import RolloutRecord, record_from_row, rollout
-from envs.eval.specs import check_specs, parse_eval_spec
-from envs.eval.store import CsvSink, read_records, record_key
+from envs.eval.specs import EvalSpec, check_specs, parse_eval_spec
+from envs.eval.store import CsvSink, read_numbered, record_key, results_lock
 
 #: the default planners of ``agv-aco evaluate``: the optimum, the unsafe baseline and the two ACOs
 DEFAULT_PLANNERS = "astar,astar:corner_cutting=true,aco-basic,aco-improved"
@@ -82,26 +100,78 @@ class SweepResult:
     errors: list[str]
 
 
+def open_results(out: str | os.PathLike, manifest: dict[str, Any], overwrite: bool = False) -> list[RolloutRecord]:
+    """Decide what ``out`` holds for this sweep (call with the lock held) and write the manifest; the rows to keep.
+
+    ``overwrite``: the CSV is removed and the new manifest written. Otherwise a non-empty CSV needs a
+    manifest that agrees with ``manifest`` (the merged one is written: new maps and specs join), and
+    every row must be a run of a spec and map in it. A ValueError names what differs or the damaged line.
+    """
+    out = Path(out)
+    mpath = manifest_path(out)
+    if mpath.is_dir():
+        raise ValueError(f"the manifest path {mpath} of {out} is a folder; use another --out")
+    if overwrite:
+        out.unlink(missing_ok=True)  # first the rows, then the manifest: never new settings over old rows
+        write_manifest(mpath, manifest)
+        return []
+    has_rows = out.exists() and out.stat().st_size > 0
+    old = read_manifest(mpath) if has_rows else None
+    if has_rows and old is None:
+        raise ValueError(f"{out} has no manifest ({mpath.name}): it was not written by this version of agv-aco "
+                         "evaluate, so its rows cannot be trusted to mean what this sweep measures; use another --out, "
+                         "or --overwrite to replace it")
+    existing = read_numbered(out) if has_rows else []
+    if old is None:
+        write_manifest(mpath, manifest)
+        return []
+    diffs = manifest_differences(old, manifest)
+    if diffs:
+        more = f" (and {len(diffs) - 1} more)" if len(diffs) > 1 else ""
+        raise ValueError(f"{out} holds runs made under other settings: {diffs[0]}{more}; use another --out, or "
+                         "--overwrite to replace it")
+    for line, rec in existing:
+        if rec.planner not in old["specs"] or rec.map_id not in old["maps"]:
+            what = f"spec {rec.planner!r}" if rec.planner not in old["specs"] else f"map {rec.map_id!r}"
+            raise ValueError(f"{out} line {line}: a run of {what}, which its manifest {mpath.name} does not list; "
+                             "use another --out, or --overwrite to replace it")
+    merged = merge_manifests(old, manifest)
+    if merged != old:
+        write_manifest(mpath, merged)
+    return [rec for _, rec in existing]
+
+
 def run_sweep(cases: Sequence[MapCase], specs: Sequence[str], seeds: Sequence[int], out: str | os.PathLike,
               workers: int = 1, env_kwargs: dict[str, Any] | None = None, stuck_time_s: float = 8.0,
               overwrite: bool = False, progress: bool = True, limit: int | None = None,
-              modules: Sequence[str] = ()) -> SweepResult:
+              modules: Sequence[str] = (), drivers: dict[str, Driver] | None = None) -> SweepResult:
     """Run every (case, spec, seed) not yet in ``out``; append each row as it finishes.
 
     ``limit`` stops after that many new runs (a controlled interruption, for tests). ``modules``
-    are imported in each worker first (modules that register driver kinds).
+    are imported in each worker first (modules that register driver kinds). ``drivers`` are the
+    driver-kind specs' drivers when already loaded (else loaded here, once, to hash into the
+    manifest). Holds the lock on ``out`` throughout; see the module docstring for the file rules.
     """
-    parsed = check_specs(specs)
+    parsed = check_specs(list(specs))
+    stuck_time_s = check_real("stuck_time_s", stuck_time_s, 0.0, low_open=True)
     ids = [c.map_id for c in cases]
-    if len(set(ids)) != len(ids):
-        raise ValueError("map ids must be unique")
-    fp = tuple(float(v) for v in (env_kwargs or {}).get("footprint", (0.6, 0.4)))
-    existing = [] if overwrite else read_records(out)
-    other = {(r.footprint_length, r.footprint_width) for r in existing} - {fp}
-    if other:
-        a = sorted(other)[0]
-        raise ValueError(f"{out} holds runs with footprint {a[0]:g}x{a[1]:g} m, this sweep drives {fp[0]:g}x{fp[1]:g}; "
-                         "use another --out or --overwrite")
+    dup = sorted(i for i, n in Counter(ids).items() if n > 1)
+    if dup:
+        raise ValueError(f"map id {dup[0]!r} is given twice (two map files with the same name?); map ids must be unique")
+    if drivers is None:
+        drivers = load_drivers(parsed)
+    manifest = build_manifest(cases, parsed, drivers, env_kwargs, stuck_time_s)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with results_lock(out):
+        existing = open_results(out, manifest, overwrite)
+        return _sweep(cases, parsed, seeds, out, existing, int(workers), env_kwargs, stuck_time_s, progress, limit,
+                      modules)
+
+
+def _sweep(cases: Sequence[MapCase], parsed: list[EvalSpec], seeds: Sequence[int], out: Path,
+           existing: list[RolloutRecord], workers: int, env_kwargs: dict[str, Any] | None, stuck_time_s: float,
+           progress: bool, limit: int | None, modules: Sequence[str]) -> SweepResult:
     done = {record_key(r) for r in existing}
     todo = [(c.map_id, p.text, int(s)) for c in cases for s in seeds for p in parsed if (c.map_id, p.text, int(s)) not in done]
     skipped = sum(1 for c in cases for s in seeds for p in parsed) - len(todo)
@@ -109,7 +179,7 @@ def run_sweep(cases: Sequence[MapCase], specs: Sequence[str], seeds: Sequence[in
         todo = todo[: int(limit)]
     opts = {"env_kwargs": dict(env_kwargs or {}), "stuck_time_s": float(stuck_time_s)}
     kinds = driver_kinds()
-    sink = CsvSink(out, overwrite=overwrite)
+    sink = CsvSink(out)
     new: list[RolloutRecord] = []
     errors: list[str] = []
     bar = tqdm(total=len(todo), disable=not progress, unit="run", desc="evaluate", file=sys.stderr)

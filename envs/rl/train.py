@@ -19,16 +19,20 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
+import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from agv_aco.core.grid import GridMap
 from agv_aco.maps.catalog import default_task
 from agv_aco.maps.generate import random_maps
+from agv_aco.validate import output_file
 from envs.env import AGVGridEnv
 from envs.eval.rollout import RolloutRecord, rollout
 from envs.eval.summary import summarize
@@ -67,8 +71,9 @@ LOG_COLUMNS = ("timesteps", "wall_s", "episodes", "ep_reward", "ep_length", "suc
                "eval_success_rate", "eval_collisions", "eval_time_to_goal_s", "eval_min_clearance")
 
 
-def _callback(cfg: TrainConfig, csv_file: Path, driver_of: Callable[[Any], PPODriver]) -> Any:
-    """An SB3 callback: one CSV row per rollout, held-out evaluation every ``eval_freq`` timesteps."""
+def _callback(cfg: TrainConfig, csv_file: Path, driver_of: Callable[[Any], PPODriver], progress: bool = False) -> Any:
+    """An SB3 callback: one CSV row per rollout, held-out evaluation every ``eval_freq`` timesteps and at the end,
+    and a progress bar on stderr when ``progress``."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     val_maps = random_maps(cfg.eval_episodes, cfg.eval_size, cfg.density, VAL_SEED_BASE) if cfg.eval_freq else []
@@ -86,6 +91,7 @@ def _callback(cfg: TrainConfig, csv_file: Path, driver_of: Callable[[Any], PPODr
             self.fh = csv_file.open("w", newline="")
             self.writer = csv.DictWriter(self.fh, fieldnames=LOG_COLUMNS)
             self.writer.writeheader()
+            self.bar = tqdm(total=cfg.timesteps, unit="step", desc="train", file=sys.stderr) if progress else None
 
         def _on_step(self) -> bool:
             for info in self.locals.get("infos", []):
@@ -103,7 +109,11 @@ def _callback(cfg: TrainConfig, csv_file: Path, driver_of: Callable[[Any], PPODr
             self.last_eval_step = self.num_timesteps
 
         def _on_rollout_end(self) -> None:
-            if cfg.eval_freq and self.num_timesteps >= self.next_eval:
+            if self.bar is not None:
+                self.bar.update(self.num_timesteps - self.bar.n)
+            # the last rollout is followed by PPO's last update: its evaluation waits for the end of training,
+            # so the final evaluation describes the saved weights
+            if cfg.eval_freq and self.next_eval <= self.num_timesteps < cfg.timesteps:
                 self.evaluate()
                 while self.next_eval <= self.num_timesteps:
                     self.next_eval += cfg.eval_freq
@@ -120,7 +130,9 @@ def _callback(cfg: TrainConfig, csv_file: Path, driver_of: Callable[[Any], PPODr
             self.fh.flush()
 
         def _on_training_end(self) -> None:
-            if cfg.eval_freq and self.last_eval_step != self.num_timesteps:  # a final evaluation
+            if self.bar is not None:
+                self.bar.close()
+            if cfg.eval_freq:  # the final evaluation: of the weights after the last update, the ones saved
                 self.evaluate()
                 row = {"timesteps": self.num_timesteps, "wall_s": round(time.perf_counter() - self.t0, 2),
                        "episodes": self.episodes, **self.pending}
@@ -146,20 +158,46 @@ def build_model(cfg: TrainConfig, verbose: int = 0) -> Any:
                seed=cfg.seed, device="cpu", verbose=verbose)
 
 
-def train(cfg: TrainConfig, out: str | Path, verbose: int = 0) -> dict[str, Any]:
-    """Train PPO per ``cfg``; save the model to ``out`` (.zip), its config/results JSON and learning-curve CSV."""
+def check_model_out(out: str | Path, overwrite: bool = True, what: str = "--out") -> Path:
+    """The model path ``out`` and its sidecars, checked before training (ValueError naming the path).
+
+    ``out`` must end in ``.zip`` and not be a folder (stable-baselines3 would save to ``out_2``); its
+    folder is made if missing and must be writable; the ``.json`` and ``.csv`` beside it must not be
+    folders. Without ``overwrite`` an existing model or sidecar is refused.
+    """
+    if not isinstance(out, (str, Path)) or not str(out) or Path(out).suffix.lower() != ".zip":
+        raise ValueError(f"{what} must be a .zip path (stable-baselines3 model), got {str(out)!r}")
+    paths = [Path(out), config_path(out), log_path(out)]
+    for path in paths:
+        output_file(path, what if path == paths[0] else f"{what} sidecar", create_parent=path == paths[0])
+    existing = [str(path) for path in paths if path.exists()]
+    if existing and not overwrite:
+        raise ValueError(f"{what} {out}: {', '.join(existing)} already exist(s); pass --overwrite to replace "
+                         "the model, or choose another --out")
+    probe = paths[0].with_name(f".{paths[0].name}.{os.getpid()}.probe")  # os.access says yes to root, even on /proc
+    try:
+        probe.touch()
+        probe.unlink()
+    except OSError as exc:
+        raise ValueError(f"{what} {out}: cannot write in {paths[0].parent}: {exc.strerror or exc}") from None
+    return paths[0]
+
+
+def train(cfg: TrainConfig, out: str | Path, verbose: int = 0, overwrite: bool = True,
+          progress: bool = False) -> dict[str, Any]:
+    """Train PPO per ``cfg``; save the model to ``out`` (.zip), its config/results JSON and learning-curve CSV.
+
+    ``out`` is checked first (:func:`check_model_out`); ``overwrite=False`` refuses an existing model.
+    """
     cfg.validate()
-    out = Path(out)
-    if out.suffix != ".zip":
-        raise ValueError(f"--out must be a .zip path (stable-baselines3 model), got {str(out)!r}")
-    out.parent.mkdir(parents=True, exist_ok=True)
+    out = check_model_out(out, overwrite)
     model = build_model(cfg, verbose=verbose)
     scale = obs_scale(AGVGridEnv(**cfg.env_kwargs(training=False)))
 
     def driver_of(m: Any) -> PPODriver:
         return PPODriver(m, cfg, scale)
 
-    cb = _callback(cfg, log_path(out), driver_of)
+    cb = _callback(cfg, log_path(out), driver_of, progress)
     t0, c0 = time.perf_counter(), time.process_time()
     model.learn(total_timesteps=cfg.timesteps, callback=cb, progress_bar=False)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0

@@ -1,0 +1,102 @@
+"""Start/goal tasks on a map: the corner task, a seeded random task, and checks that a task can be driven.
+
+* :func:`corner_task`: the free cells nearest (Euclidean) the top-left and bottom-right corners, in
+  the largest connected region (what ``agv-aco evaluate`` uses on map files).
+* :func:`random_task`: a random start/goal pair in the largest connected region, at least
+  ``min_fraction`` of the map's diagonal apart if such a pair turns up in ``tries`` draws.
+* :func:`corners_or_nearest`: the corner cells themselves when both are free and connected, else
+  :func:`corner_task` (the simulator's default task: the paper's corner-to-corner task wherever it
+  exists, and a working task on a map whose corner cell is blocked).
+* :func:`random_partner`: a random cell connected to a given one, far from it (one end of a task fixed).
+* :func:`check_task`: a ValueError naming both cells when a task's cells are blocked or not connected.
+
+Connectivity follows the default move rules (8 moves, no corner cutting; :mod:`agv_aco.core.connectivity`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from agv_aco.core.connectivity import connected, connected_region, largest_region
+from agv_aco.core.grid import Cell, GridMap
+from agv_aco.validate import check_int, check_real, check_seed
+
+Task = tuple[Cell, Cell]
+
+
+def _rng(seed: int | np.random.Generator | None, name: str = "seed") -> np.random.Generator:
+    s = check_seed(name, seed)
+    return s if isinstance(s, np.random.Generator) else np.random.default_rng(s)
+
+
+def corner_task(grid: GridMap) -> Task:
+    """The free cells nearest (Euclidean) the top-left and bottom-right corners, in the largest connected region."""
+    region = largest_region(grid)
+    rows, cols = np.nonzero(region)
+    h, w = grid.shape
+    i = int(np.argmin(rows.astype(float) ** 2 + cols.astype(float) ** 2))
+    j = int(np.argmin((h - 1 - rows).astype(float) ** 2 + (w - 1 - cols).astype(float) ** 2))
+    return (int(rows[i]), int(cols[i])), (int(rows[j]), int(cols[j]))
+
+
+def corners_or_nearest(grid: GridMap) -> Task:
+    """The top-left and bottom-right cells if both are free and connected, else :func:`corner_task`."""
+    a, b = (0, 0), (grid.height - 1, grid.width - 1)
+    if grid.is_free(a) and grid.is_free(b) and connected(grid, a, b):
+        return a, b
+    return corner_task(grid)
+
+
+def random_task(grid: GridMap, rng_or_seed: int | np.random.Generator | None, min_fraction: float = 0.4,
+                tries: int = 1000) -> Task:
+    """A random start/goal pair in the largest region, >= ``min_fraction`` of the diagonal apart if possible.
+
+    ``rng_or_seed``: an integer seed >= 0 (the same seed gives the same pair), None, or a
+    ``numpy.random.Generator`` (drawn from, so an env's ``np_random`` advances). Of ``tries`` draws
+    the first pair far enough apart is taken, else the farthest drawn.
+    """
+    rng = _rng(rng_or_seed, "rng_or_seed")
+    min_fraction = check_real("min_fraction", min_fraction, 0.0, 1.0)
+    tries = check_int("tries", tries, 1)
+    region = largest_region(grid)
+    rows, cols = np.nonzero(region)
+    want = min_fraction * math.hypot(*grid.shape)
+    best, best_d = None, -1.0
+    for _ in range(tries):
+        a, b = rng.integers(len(rows), size=2)
+        d = math.hypot(rows[a] - rows[b], cols[a] - cols[b])
+        if d > best_d:
+            best, best_d = (a, b), d
+        if d >= want:
+            break
+    a, b = best
+    return (int(rows[a]), int(cols[a])), (int(rows[b]), int(cols[b]))
+
+
+def random_partner(grid: GridMap, cell: Cell, rng_or_seed: int | np.random.Generator | None,
+                   min_fraction: float = 0.4, tries: int = 1000) -> Cell:
+    """A random free cell connected to ``cell``, >= ``min_fraction`` of the diagonal away if one turns up in ``tries``."""
+    rng = _rng(rng_or_seed, "rng_or_seed")
+    cell = grid.check_cell(cell, "cell")
+    rows, cols = np.nonzero(connected_region(grid, cell))
+    want = min_fraction * math.hypot(*grid.shape)
+    best, best_d = 0, -1.0
+    for _ in range(check_int("tries", tries, 1)):
+        k = int(rng.integers(len(rows)))
+        d = math.hypot(rows[k] - cell[0], cols[k] - cell[1])
+        if d > best_d:
+            best, best_d = k, d
+        if d >= want:
+            break
+    return int(rows[best]), int(cols[best])
+
+
+def check_task(grid: GridMap, start: Cell, goal: Cell, what: str = "task") -> Task:
+    """``(start, goal)`` if both cells are free and connected, else a ValueError naming the cells and the map."""
+    start, goal = grid.check_cell(start, f"{what} start"), grid.check_cell(goal, f"{what} goal")
+    if not connected(grid, start, goal):
+        raise ValueError(f"{what}: start {start} and goal {goal} are not connected on {grid.name or grid!r} "
+                         "(no path of free cells under the forbidden-grid rule)")
+    return start, goal
