@@ -1,4 +1,11 @@
-"""Summary statistics with 95% confidence intervals: Student-t for means, Wilson for proportions."""
+"""Summary statistics with 95% confidence intervals: Student-t for means, Wilson for proportions.
+
+Every interval lies inside the range its quantity can take, by construction: a Wilson interval inside
+[0, 1] always; a mean's t interval is clipped to the quantity's ``support`` (``(0, inf)`` for counts,
+lengths, times), which never lowers its coverage (the true mean lies inside the support, so clipping
+removes only values it cannot take). A mean collision count of 1.6 over two runs had the t interval
+[-0.07, 3.27]; clipped to the support it reads [0, 3.27].
+"""
 
 from __future__ import annotations
 
@@ -39,18 +46,31 @@ class Estimate:
         return f"{self.value:.3g} [{self.low:.3g}, {self.high:.3g}]"
 
 
-def mean_ci(values: Sequence[float]) -> Estimate:
-    """Mean and its t interval, over the finite values (NaN/inf dropped)."""
+#: the support of a non-negative quantity (counts, lengths, durations, clearances)
+NONNEGATIVE = (0.0, math.inf)
+
+
+def mean_ci(values: Sequence[float], support: tuple[float, float] = (-math.inf, math.inf)) -> Estimate:
+    """Mean and its t interval, over the finite values (NaN/inf dropped), clipped to ``support``.
+
+    ``support`` is the range the quantity can take (e.g. :data:`NONNEGATIVE`); a value outside it is
+    a ValueError. Clipping keeps the interval's coverage: the true mean lies inside the support.
+    """
+    lo_s, hi_s = float(support[0]), float(support[1])
+    if not lo_s <= hi_s:
+        raise ValueError(f"support must be a (low, high) pair with low <= high, got {support!r}")
     v = np.asarray([x for x in values if x is not None], dtype=float)
     v = v[np.isfinite(v)]
     n = len(v)
     if n == 0:
         return Estimate(math.nan, math.nan, math.nan, 0)
+    if v.min() < lo_s or v.max() > hi_s:
+        raise ValueError(f"values outside the support {support!r}: min {v.min():g}, max {v.max():g}")
     m = float(v.mean())
     if n == 1:
         return Estimate(m, m, m, 1)
     half = t95(n - 1) * float(v.std(ddof=1)) / math.sqrt(n)
-    return Estimate(m, m - half, m + half, n)
+    return Estimate(m, max(lo_s, m - half), min(hi_s, m + half), n)
 
 
 def proportion_ci(successes: int, n: int) -> Estimate:

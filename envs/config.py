@@ -37,10 +37,14 @@ from agv_aco.validate import (
     parse_fields,
     rules_of,
 )
+from envs.dynamic import DynamicObstaclesRule, DynamicSpec, check_fits
 
 #: reward weights: per metre of potential gain, per new collision, per second in contact, per second, at the goal
 DEFAULT_REWARD_WEIGHTS: dict[str, float] = {"progress": 1.0, "collision": -10.0, "contact": -1.0, "time": -0.1, "goal": 10.0}
 RENDER_MODES = ("rgb_array", "human")
+#: waypoint tolerance (m) of a footprint-aware drive, at most: the AGV turns in place at most this far from
+#: the cell centre where the footprint model checked the turn disc (below the default 0.05 m margin)
+FOOTPRINT_WAYPOINT_TOLERANCE = 0.02
 RESET_OPTIONS = ("map", "start", "goal", "waypoints", "task", "randomize")
 OBS_MODES = ("flat", "dict", "goal")
 #: words a start or goal may be instead of a cell (see TaskCell)
@@ -306,7 +310,8 @@ class EnvConfig:
     time_limit: float = option(100.0, _POS, "simulated seconds before truncation")
     terminate_on_collision: bool = option(False, Bool(), "end the episode at the first collision")
     goal_tolerance: float = option(0.2, _POS, "m, centre to goal cell centre")
-    waypoint_tolerance: float = option(0.15, Real(0.0), "m, a waypoint this close counts as passed")
+    waypoint_tolerance: float = option(0.15, Real(0.0), "m, a waypoint this close counts as passed (at most 0.02 "
+                                       "when the env plans with a footprint: the AGV turns in place at the centres)")
     reward_weights: dict = option(dict(DEFAULT_REWARD_WEIGHTS), Weights(), "overrides of DEFAULT_REWARD_WEIGHTS")
     obs_mode: str = option("flat", Choice(*OBS_MODES), "flat (float32 Box), dict, or goal (Dict for HER)")
     obs_distance_clip: float = option(10.0, _POS, "m, goal/waypoint vectors longer than this are shortened to it")
@@ -316,6 +321,11 @@ class EnvConfig:
                                                  "start_noise")
     render_mode: str | None = option(None, Optional(Choice(*RENDER_MODES)), "rgb_array, human or None")
     render_cell_px: int = option(24, Int(1, 200), "pixels per cell in rgb_array frames")
+    dynamic_obstacles: DynamicSpec = option(DynamicSpec(), DynamicObstaclesRule(),
+                                            "moving obstacles: a count N or a dict (count, kinds, speed, behaviour, "
+                                            "yield_to_agv, routes; see envs.dynamic); 0: none")
+    obs_obstacles: int = option(0, Int(0, 64), "K nearest moving obstacles' body-frame position and velocity in the "
+                                               "observation (4K values); 0: none")
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -329,6 +339,7 @@ class EnvConfig:
                 check_tunnelling((self.footprint[0] * k, self.footprint[1] * k), self.max_speed, self.max_yaw_rate,
                                  self.physics_dt, " (with the footprint scaled by randomize['footprint'])")
         cell = self.map.cell_size
+        check_fits(self.dynamic_obstacles, cell)
         check_start_noise("init_noise", self.init_noise, cell)
         if "start_noise" in self.randomize:
             check_start_noise("randomize['start_noise']", self.randomize["start_noise"], cell)

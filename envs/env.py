@@ -21,6 +21,7 @@ from agv_aco.maps.generate import random_map
 from agv_aco.maps.tasks import check_task, corners_or_nearest, random_partner, random_task
 from agv_aco.planners import plan, planner_info
 from envs.config import (
+    FOOTPRINT_WAYPOINT_TOLERANCE,
     RENDER_MODES,
     RESET_OPTIONS,
     CellPath,
@@ -33,10 +34,11 @@ from envs.config import (
     check_start_noise,
     check_tunnelling,
 )
+from envs.dynamic import DynamicObstacles
 from envs.physics import AGVSpec, World
 from envs.progress import PathProgress
 from envs.render import SceneRenderer, has_display
-from envs.sensors import footprint_clearance, observe_into
+from envs.sensors import NO_OBSTACLES, footprint_clearance, observe_into, obstacle_clearance
 
 #: clearance (m) the footprint must keep from obstacles at a start pose drawn with init_noise
 _NOISE_CLEARANCE = 0.02
@@ -79,6 +81,10 @@ class AGVGridEnv(gym.Env):
     velocity    forward speed (m/s) and yaw rate (rad/s) of the body
     heading     cos and sin of the heading in the map frame
     rays        ranges (m, at most ``ray_range``) of ``n_rays`` rays from the centre, at heading + 2 pi k / n
+                (they stop at cell squares, walls and moving obstacles)
+    obstacles   only with ``obs_obstacles = K > 0``: the K nearest moving obstacles' position (m, body
+                frame, clipped to ``obs_distance_clip``) and velocity (m/s, body frame), 4 values each,
+                nearest first; missing obstacles read ``(obs_distance_clip, 0, 0, 0)``
     ==========  =====================================================================================
 
     ``obs_mode="dict"``: a ``Dict`` with those five keys (``waypoints`` flat, (x0, y0, x1, y1, ...)). Without
@@ -139,7 +145,18 @@ class AGVGridEnv(gym.Env):
     (direction changes of the driven trajectory, counted on its 8-way quantised direction of travel
     like the plan's turns), ``pose`` ``(x, y, heading)`` in the paper's frame, ``velocity``
     ``(speed, yaw_rate)``, ``time_s``, ``cost`` (the step's safe-RL cost) and ``rewards`` (the
-    weighted reward terms of the step; zeros after reset).
+    weighted reward terms of the step; zeros after reset). Collisions with moving obstacles count in
+    ``collisions`` too; ``static_collisions`` and ``dynamic_collisions`` split them (periods of contact
+    with cells and walls, with moving obstacles) and ``min_dynamic_clearance`` is the least footprint
+    distance to a moving obstacle over the episode (inf without any).
+
+    ## Moving obstacles
+
+    ``dynamic_obstacles`` (an int N or a dict, :mod:`envs.dynamic`): people (0.25 m discs) and AGVs
+    (0.6 x 0.4 m rectangles) walking A* routes between free cells (``wander``, ``crossing`` the AGV's
+    path, ``patrol``) as kinematic pymunk bodies, spawned clear of the AGV's start, never overlapping
+    walls or each other, all motion from ``np_random``. ``obstacle_positions()`` and
+    ``obstacle_velocities()`` give their (N, 2) state. The default 0 leaves every episode as it was.
 
     ## Arguments
 
@@ -162,7 +179,9 @@ class AGVGridEnv(gym.Env):
     ## Version History
 
     * v0: initial version; later additions keep every v0 default episode unchanged: task words and
-      scenarios, ``info["cost"]`` and ``info["rewards"]``, ``obs_mode="goal"``, ``randomize``.
+      scenarios, ``info["cost"]`` and ``info["rewards"]``, ``obs_mode="goal"``, ``randomize``,
+      ``dynamic_obstacles`` and ``obs_obstacles`` (moving obstacles; the info keys ``static_collisions``,
+      ``dynamic_collisions``, ``dynamic_clearance``, ``min_dynamic_clearance``), ``replace_path``.
     """
 
     #: ``render_fps`` of the class is the default step's; each instance sets its own, ``1 / (physics_dt * frame_skip)``
@@ -186,9 +205,15 @@ class AGVGridEnv(gym.Env):
         self.obs_distance_clip, self.init_noise = cfg.obs_distance_clip, cfg.init_noise
         self.reward_weights = dict(cfg.reward_weights)
         self.obs_mode, self.planner, self.planner_options = cfg.obs_mode, cfg.planner, dict(cfg.planner_options)
+        if self.planner is not None and self.planner_options.get("footprint") is not None:
+            # a footprint-aware plan is safe at the cell centres where it turns: pass its waypoints close to them
+            self.waypoint_tolerance = min(self.waypoint_tolerance, FOOTPRINT_WAYPOINT_TOLERANCE)
         self.render_mode, self.render_cell_px = cfg.render_mode, cfg.render_cell_px
         self.randomize = dict(cfg.randomize)
         self.random_task_fraction = cfg.random_task_fraction
+        self.dynamic_spec, self.obs_obstacles = cfg.dynamic_obstacles, cfg.obs_obstacles
+        self._dyn: DynamicObstacles | None = None
+        self._obst = NO_OBSTACLES
         if self.render_mode == "human" and not has_display():
             gym.logger.warn("render_mode='human' but no display was found (DISPLAY and WAYLAND_DISPLAY are unset): "
                             "frames are drawn but no window can open; use render_mode='rgb_array' to get the frames")
@@ -312,6 +337,10 @@ class AGVGridEnv(gym.Env):
             "heading": (np.full(2, -1.0), np.full(2, 1.0)),
             "rays": (np.zeros(n), np.full(n, self.ray_range)),
         }
+        if self.obs_obstacles:
+            vmax = 2.0 * self.dynamic_spec.max_speed + 1e-6
+            one_lo, one_hi = np.array([-dc, -dc, -vmax, -vmax]), np.array([dc, dc, vmax, vmax])
+            parts["obstacles"] = (np.tile(one_lo, self.obs_obstacles), np.tile(one_hi, self.obs_obstacles))
         self.obs_slices: dict[str, slice] = {}
         i = 0
         for key, (lo, _hi) in parts.items():
@@ -325,7 +354,8 @@ class AGVGridEnv(gym.Env):
             self.observation_space = spaces.Box(low, high, dtype=np.float32)
         elif self.obs_mode == "goal":
             sl = self.obs_slices
-            self._goal_obs_index = np.r_[sl["velocity"], sl["heading"], sl["rays"]]
+            self._goal_obs_index = np.r_[sl["velocity"], sl["heading"], sl["rays"],
+                                         sl.get("obstacles", slice(0, 0))]
             src = self._map_source
             (h, w), l = (src.shape, src.cell_size) if isinstance(src, GridMap) else (src.size, src.cell_size)
             self._goal_low = np.zeros(2, dtype=np.float32)
@@ -402,6 +432,8 @@ class AGVGridEnv(gym.Env):
         self._goal_xy, self._goal_arr = (gx, gy), np.array([gx, gy])
         self._wp = grid.centres(path) if path is not None else np.array([[gx, gy]])
         self._progress = PathProgress(self._wp if path is not None else None, (gx, gy), self.waypoint_tolerance)
+        self._progress_offset = 0.0
+        self._wp_lead = 0  # 1 after replace_path put the AGV's position before the new path's cells
         noise = self._randomize_episode(options)
 
         sx, sy = grid.centre(start)
@@ -429,6 +461,13 @@ class AGVGridEnv(gym.Env):
         else:
             self.world.spec = self.spec_agv
             self.world.build(grid, (x, y, heading))
+        self._dyn, self._obst = None, NO_OBSTACLES
+        if self.dynamic_spec.count:  # draws from np_random only when there are moving obstacles
+            self._dyn = DynamicObstacles(self.dynamic_spec)
+            rng = np.random.default_rng(int(self.np_random.integers(2**63 - 1)))
+            shapes, poses = self._dyn.reset(grid, rng, (x, y), path)
+            self.world.add_obstacles(shapes, poses)
+            self._obst = self._dyn.obstacles
         self._scene = None  # the static layer of the frames is drawn again for this episode
         self._last_cost = 0.0
         self._last_terms = dict.fromkeys(REWARD_TERMS, 0.0)
@@ -448,6 +487,7 @@ class AGVGridEnv(gym.Env):
         c = self._clearance(x, y, heading)
         self._min_clear, self._sum_clear, self._n_clear = c, c, 1
         self._clear_now = c
+        self._dyn_clear = self._min_dyn_clear = self._dynamic_clearance(x, y, heading)
         self._pending_reset = False
         obs = self._observe(x, y, heading)
         if self.render_mode == "human":
@@ -494,8 +534,15 @@ class AGVGridEnv(gym.Env):
                 f"unless you passed max_episode_steps to gym.make; pass max_episode_steps={self.max_episode_steps} "
                 "(or -1 for none) to match")
 
+    def _dynamic_clearance(self, x: float, y: float, heading: float) -> float:
+        if self._dyn is None:
+            return math.inf
+        if self.world is not None and self.world.in_dynamic_contact:
+            return 0.0
+        return float(obstacle_clearance(x, y, heading, self.spec_agv.length, self.spec_agv.width, self._obst))
+
     def _clearance(self, x: float, y: float, heading: float) -> float:
-        if self.world is not None and self.world.in_contact:
+        if self.world is not None and self.world.in_static_contact:
             return 0.0
         g = self.grid
         return float(footprint_clearance(g.occupancy, g.cell_size, x, y, heading, self.spec_agv.length, self.spec_agv.width))
@@ -528,8 +575,16 @@ class AGVGridEnv(gym.Env):
             raise ValueError(f"action must be 2 finite numbers [speed, yaw_rate] in [-1, 1], got {action!r}")
         s = self.spec_agv
         w = self.world
+        dyn = self._dyn
+        if dyn is not None:
+            px, py, _ = w.pose
+            dyn.step(self.step_dt, (px, py), 0.5 * math.hypot(s.length, s.width))
+            w.set_obstacle_motion(None, dyn.velocities, dyn.yaw_rates)  # pymunk moves them to where dyn.step decided
         w.step(min(1.0, max(-1.0, float(a[0]))) * s.max_speed, min(1.0, max(-1.0, float(a[1]))) * s.max_yaw_rate,
                self.frame_skip)
+        if dyn is not None:
+            dyn.commit()
+            self._obst = dyn.obstacles
         x, y, th = w.pose
         self._distance += math.hypot(x - self._last_xy[0], y - self._last_xy[1])
         self._update_turns(x, y)
@@ -544,6 +599,9 @@ class AGVGridEnv(gym.Env):
         self._min_clear = min(self._min_clear, c)
         self._sum_clear += c
         self._n_clear += 1
+        if dyn is not None:
+            self._dyn_clear = self._dynamic_clearance(x, y, th)
+            self._min_dyn_clear = min(self._min_dyn_clear, self._dyn_clear)
 
         rw = self.reward_weights
         new_coll = w.collisions - self._last_collisions
@@ -596,7 +654,12 @@ class AGVGridEnv(gym.Env):
         obs = np.empty(len(self._obs_low), dtype=np.float32)
         observe_into(obs, g.occupancy, g.cell_size, x, y, heading, v, w, self._angles, self.ray_range, self._goal_arr,
                      self._wp, min(self._progress.index, len(self._wp) - 1), self.n_waypoints, self.obs_distance_clip,
-                     self._obs_low, self._obs_high)
+                     self._obs_low, self._obs_high, self._obst)
+        if self.obs_obstacles:
+            sl = self.obs_slices["obstacles"]
+            near = (self._dyn.nearest(x, y, heading, self.obs_obstacles, self.obs_distance_clip) if self._dyn is not None
+                    else DynamicObstacles.empty_view(self.obs_obstacles, self.obs_distance_clip))
+            obs[sl] = np.clip(near.ravel(), self._obs_low[sl], self._obs_high[sl])
         self._last_obs = obs
         if self.obs_mode == "flat":
             return obs
@@ -614,6 +677,10 @@ class AGVGridEnv(gym.Env):
         return {
             "is_success": self._success,
             "collisions": w.collisions,
+            "static_collisions": w.static_collisions,
+            "dynamic_collisions": w.dynamic_collisions,
+            "dynamic_clearance": self._dyn_clear,
+            "min_dynamic_clearance": self._min_dyn_clear,
             "contact_time_s": w.contact_time,
             "in_contact": w.in_contact,
             "clearance": self._clear_now,
@@ -622,8 +689,8 @@ class AGVGridEnv(gym.Env):
             "distance_travelled": self._distance,
             "waypoint_index": self._progress.index,
             "n_waypoints": len(self.path) if self.path is not None else 0,
-            "path_length": self._progress.length,
-            "path_progress": self._progress.s,
+            "path_length": self._progress_offset + self._progress.length,
+            "path_progress": self._progress_offset + self._progress.s,
             "path_deviation": self._dev,
             "max_path_deviation": self._max_dev,
             "turns": self._turns,
@@ -649,6 +716,56 @@ class AGVGridEnv(gym.Env):
     def pose(self) -> tuple[float, float, float]:
         """(x, y, heading) of the AGV in the paper's frame."""
         return self.world.pose
+
+    def replace_path(self, cells: list[Cell]) -> None:
+        """Drive a new path from here on (a local or global replan): ``cells`` from near the AGV to the goal.
+
+        ``info["path_progress"]`` stays continuous (the metres reached on the old path plus those on the new
+        one), the reward's potential restarts on the new path without a jump, and ``info["path_length"]``
+        becomes the metres reached so far plus the new path's length.
+        """
+        if self._pending_reset or self.world is None:
+            raise RuntimeError("call reset() before replace_path()")
+        cells = [self._norm_cell(self.grid, tuple(int(v) for v in c)) for c in cells]
+        if not cells or cells[-1] != self.goal:
+            raise ValueError(f"a new path must end at the goal {self.goal}, got {cells[-1:] or 'nothing'}")
+        for i, c in enumerate(cells):
+            self.grid.check_cell(c, f"path[{i}]")
+        x, y, _ = self.world.pose
+        self._progress_offset += self._progress.s
+        self.path = list(cells)
+        wp = self.grid.centres(cells)
+        if len(wp) == 1 or math.hypot(wp[0, 0] - x, wp[0, 1] - y) > 1e-9:
+            wp = np.vstack(([x, y], wp))  # the polyline starts at the AGV, so progress and deviation mean the same
+        self._wp_lead = len(wp) - len(cells)
+        self._wp = wp
+        self._progress = PathProgress(wp, self._goal_xy, self.waypoint_tolerance)
+        self._progress.update(x, y)
+        self._phi = self._progress.potential(x, y)
+        self._scene = None
+
+    @property
+    def path_index(self) -> int:
+        """Index into :attr:`path` (cells) of the next cell to reach (what :attr:`waypoint_index` is for the cells)."""
+        return max(0, self._progress.index - self._wp_lead)
+
+    @property
+    def progress_m(self) -> float:
+        """Metres reached along the path (continuous over :meth:`replace_path`); what ``info["path_progress"]`` is."""
+        return self._progress_offset + self._progress.s
+
+    def obstacle_positions(self) -> np.ndarray:
+        """(N, 2) centres (m, paper's frame) of the moving obstacles now; (0, 2) without any."""
+        return self._obst[:, :2].copy()
+
+    def obstacle_velocities(self) -> np.ndarray:
+        """(N, 2) velocities (m/s) of the moving obstacles over the last step; (0, 2) without any."""
+        return self._dyn.velocities.copy() if self._dyn is not None else np.zeros((0, 2))
+
+    @property
+    def obstacles(self) -> np.ndarray:
+        """(N, 7) moving obstacles as the sensors see them: x, y, kind (0 disc, 1 rect), a, b, cos, sin."""
+        return self._obst
 
     @property
     def collision_log(self) -> list[tuple[float, float, float]]:
@@ -692,7 +809,7 @@ class AGVGridEnv(gym.Env):
         self._scene.extend_trace(self._trace)
         rays = self._last_obs[self.obs_slices["rays"]].astype(np.float64)
         return self._scene.frame(self._progress.index, self.n_waypoints, self.world.pose, rays, self._angles,
-                                 (self.spec_agv.length, self.spec_agv.width))
+                                 (self.spec_agv.length, self.spec_agv.width), obstacles=self._obst)
 
     def close(self) -> None:
         """Close the matplotlib window of the human render mode, if open."""

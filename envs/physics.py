@@ -13,6 +13,12 @@ are bound methods of :class:`World`; a *collision* is one period of continuous c
 two boxes at once, or sliding from one to the next, is one collision), and ``contact_time`` sums
 the seconds spent touching. The space is rebuilt, not copied, on every reset; pickling a world
 stores its map, parameters and the AGV's state and rebuilds the space on load.
+
+Moving obstacles (:mod:`envs.dynamic`) are kinematic bodies (:meth:`World.add_obstacles`) with their
+own collision type: they push the AGV but ignore the walls and each other (their motion keeps them
+apart). ``static_collisions`` and ``dynamic_collisions`` count the periods of contact with cells and
+walls and with moving obstacles; ``collisions`` counts periods of any contact, so without moving
+obstacles it equals ``static_collisions``.
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ from agv_aco.core.grid import GridMap
 
 AGV_TYPE = 1
 OBSTACLE_TYPE = 2
+DYNAMIC_TYPE = 3
 GRAVITY = 9.81
 
 
@@ -136,32 +143,88 @@ class World:
         gear.max_force = s.traction * s.mass * GRAVITY * 0.5 * math.hypot(s.length, s.width)
         space.add(body, box, control, pivot, gear)
         space.on_collision(AGV_TYPE, OBSTACLE_TYPE, begin=self._on_begin, separate=self._on_separate)
+        space.on_collision(AGV_TYPE, DYNAMIC_TYPE, begin=self._on_begin_dyn, separate=self._on_separate_dyn)
 
         self.space, self.body, self.control, self.shape = space, body, control, box
         self.v_cmd = 0.0  # rate-limited commands actually applied (m/s, rad/s)
         self.w_cmd = 0.0
         self.time = 0.0
         self.collisions = 0
+        self.static_collisions = 0
+        self.dynamic_collisions = 0
         self.contact_time = 0.0
         self._touching = 0
+        self._touching_dyn = 0
+        self._resumed_dyn = False
+        self.obstacle_bodies: list[pymunk.Body] = []
+        self.obstacle_shapes_spec: list[tuple[int, float, float]] = []  # (kind 0 disc / 1 rect, a, b) per obstacle
         self._resumed_contact = False  # restored from a pickle while touching: the next begin is not new
         self.collision_log: list[tuple[float, float, float]] = []  # (time s, x, y) at the start of each collision
 
     # --- collision callbacks (bound methods, so the world pickles by rebuilding) ------------------
     def _on_begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         if self._touching == 0 and not self._resumed_contact:
-            self.collisions += 1
-            p = self.body.position
-            self.collision_log.append((self.time, p.x, p.y))
+            if self._touching_dyn == 0:
+                self.collisions += 1
+                p = self.body.position
+                self.collision_log.append((self.time, p.x, p.y))
+            self.static_collisions += 1
         self._touching += 1
 
     def _on_separate(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         self._touching = max(0, self._touching - 1)
 
+    def _on_begin_dyn(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        if self._touching_dyn == 0 and not self._resumed_dyn:
+            if self._touching == 0 and not self._resumed_contact:
+                self.collisions += 1
+                p = self.body.position
+                self.collision_log.append((self.time, p.x, p.y))
+            self.dynamic_collisions += 1
+        self._touching_dyn += 1
+
+    def _on_separate_dyn(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        self._touching_dyn = max(0, self._touching_dyn - 1)
+
     @property
     def in_contact(self) -> bool:
-        """True while the AGV touches an obstacle or a wall."""
+        """True while the AGV touches an obstacle, a wall or a moving obstacle."""
+        return self._touching > 0 or self._touching_dyn > 0
+
+    @property
+    def in_static_contact(self) -> bool:
+        """True while the AGV touches a cell square or a wall."""
         return self._touching > 0
+
+    @property
+    def in_dynamic_contact(self) -> bool:
+        """True while the AGV touches a moving obstacle."""
+        return self._touching_dyn > 0
+
+    # --- moving obstacles ------------------------------------------------------------------------
+    def add_obstacles(self, shapes: list[tuple[int, float, float]], poses: np.ndarray) -> None:
+        """Add kinematic obstacles: ``shapes[i] = (kind, a, b)`` (0: disc of radius a; 1: rectangle a x b half-sizes)
+        at ``poses[i] = (x, y, heading)``."""
+        for (kind, a, b), (x, y, th) in zip(shapes, np.asarray(poses, dtype=float).reshape(-1, 3), strict=True):
+            body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+            body.position = (float(x), float(y))
+            body.angle = float(th)
+            shape = pymunk.Circle(body, float(a)) if kind == 0 else pymunk.Poly.create_box(body, (2.0 * a, 2.0 * b))
+            shape.friction = self.spec.friction
+            shape.elasticity = 0.0
+            shape.collision_type = DYNAMIC_TYPE
+            self.space.add(body, shape)
+            self.obstacle_bodies.append(body)
+            self.obstacle_shapes_spec.append((int(kind), float(a), float(b)))
+
+    def set_obstacle_motion(self, poses: np.ndarray | None, velocities: np.ndarray, yaw_rates: np.ndarray) -> None:
+        """Give each obstacle the velocity it keeps over the next substeps (and place it at ``poses[i]``, if given)."""
+        for i, body in enumerate(self.obstacle_bodies):
+            if poses is not None:
+                body.position = (float(poses[i, 0]), float(poses[i, 1]))
+                body.angle = float(poses[i, 2])
+            body.velocity = (float(velocities[i, 0]), float(velocities[i, 1]))
+            body.angular_velocity = float(yaw_rates[i])
 
     # --- state -----------------------------------------------------------------------------------
     @property
@@ -195,7 +258,8 @@ class World:
             control.angular_velocity = self.w_cmd
             space.step(dt)
             self._resumed_contact = False
-            if self._touching:
+            self._resumed_dyn = False
+            if self._touching or self._touching_dyn:
                 self.contact_time += dt
         self.time += n * dt
 
@@ -207,6 +271,10 @@ class World:
             "pose": (b.position.x, b.position.y, b.angle), "vel": (b.velocity.x, b.velocity.y, b.angular_velocity),
             "cmd": (self.v_cmd, self.w_cmd), "counters": (self.time, self.collisions, self.contact_time),
             "touching": self._touching > 0, "log": list(self.collision_log),
+            "dyn": (list(self.obstacle_shapes_spec),
+                    [(o.position.x, o.position.y, o.angle, o.velocity.x, o.velocity.y, o.angular_velocity)
+                     for o in self.obstacle_bodies],
+                    self.static_collisions, self.dynamic_collisions, self._touching_dyn > 0),
         }
 
     def __setstate__(self, state: dict) -> None:
@@ -219,3 +287,9 @@ class World:
         self.time, self.collisions, self.contact_time = state["counters"]
         self._resumed_contact = state["touching"]
         self.collision_log = list(state["log"])
+        shapes, motion, self.static_collisions, self.dynamic_collisions, self._resumed_dyn = state.get(
+            "dyn", ([], [], self.collisions, 0, False))
+        if shapes:
+            m = np.asarray(motion, dtype=float).reshape(-1, 6)
+            self.add_obstacles(shapes, m[:, :3])
+            self.set_obstacle_motion(m[:, :3], m[:, 3:5], m[:, 5])

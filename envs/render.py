@@ -31,6 +31,23 @@ TRACE = (160, 60, 200)
 AGV = (220, 40, 40)
 AGV_FRONT = (255, 220, 0)
 RAY = (255, 120, 120)
+PERSON = (0, 150, 150)
+OTHER_AGV = (120, 60, 160)
+_DISC_CORNERS = 16
+
+
+def obstacle_polygons(obstacles: np.ndarray | None) -> list[tuple[np.ndarray, Colour]]:
+    """World-frame polygons of the moving obstacles ((M, 7) rows x, y, kind, a, b, cos, sin): 16-gons and rectangles."""
+    out: list[tuple[np.ndarray, Colour]] = []
+    if obstacles is None:
+        return out
+    ang = np.linspace(0.0, 2.0 * math.pi, _DISC_CORNERS, endpoint=False)
+    for x, y, kind, a, b, c, s in np.asarray(obstacles, dtype=float).reshape(-1, 7):
+        if kind == 0.0:
+            out.append((np.column_stack((x + a * np.cos(ang), y + a * np.sin(ang))), PERSON))
+        else:
+            out.append((footprint_corners(x, y, math.atan2(s, c), 2.0 * a, 2.0 * b), OTHER_AGV))
+    return out
 
 
 class Canvas:
@@ -112,8 +129,9 @@ class Canvas:
 
 def draw_scene(grid: GridMap, start: Cell, goal_xy: tuple[float, float], waypoints: np.ndarray | None, next_index: int,
                n_next: int, trace: np.ndarray, pose: tuple[float, float, float] | None, rays: np.ndarray | None,
-               angles: np.ndarray, footprint: tuple[float, float], px: int) -> np.ndarray:
-    """One rgb frame: start, goal, the path with its next ``n_next`` waypoints, the trace, the rays and the AGV."""
+               angles: np.ndarray, footprint: tuple[float, float], px: int, obstacles: np.ndarray | None = None) -> np.ndarray:
+    """One rgb frame: start, goal, the path with its next ``n_next`` waypoints, the trace, the rays, the moving
+    obstacles and the AGV."""
     cv = Canvas(grid.occupancy, grid.cell_size, px)
     l = grid.cell_size
     cv.square(grid.centre(start), 0.3 * l, START)
@@ -131,6 +149,8 @@ def draw_scene(grid: GridMap, start: Cell, goal_xy: tuple[float, float], waypoin
             ends = np.column_stack((x + rays * np.cos(th + angles), y + rays * np.sin(th + angles)))
             for e in ends:
                 cv.polyline(np.array([(x, y), e]), RAY, 0)
+        for poly, colour in obstacle_polygons(obstacles):
+            cv.polygon(poly, colour)
         cv.polygon(footprint_corners(x, y, th, length, width), AGV)
         front = footprint_corners(x + 0.4 * length * math.cos(th), y + 0.4 * length * math.sin(th), th, 0.2 * length,
                                   0.8 * width)
@@ -237,8 +257,9 @@ class SceneRenderer:
 
     # --- one frame -------------------------------------------------------------------------------
     def frame(self, next_index: int, n_next: int, pose: tuple[float, float, float] | None, rays: np.ndarray | None,
-              angles: np.ndarray, footprint: tuple[float, float]) -> np.ndarray:
-        """A new (H*px, W*px, 3) uint8 frame: the static layer, the next waypoints, the trace, the rays and the AGV."""
+              angles: np.ndarray, footprint: tuple[float, float], obstacles: np.ndarray | None = None) -> np.ndarray:
+        """A new (H*px, W*px, 3) uint8 frame: the static layer, the next waypoints, the trace, the rays, the moving
+        obstacles and the AGV."""
         img = self.static.copy()
         flat = img.reshape(-1, 3)
         if self._wp_px is not None:
@@ -257,6 +278,8 @@ class SceneRenderer:
                 flat[self._stamp_idx(q[:, 0], q[:, 1], 0)] = RAY
             self.canvas.img = img
             try:
+                for poly, colour in obstacle_polygons(obstacles):
+                    self.canvas.polygon(poly, colour)
                 self.canvas.polygon(footprint_corners(x, y, th, length, width), AGV)
                 front = footprint_corners(x + 0.4 * length * math.cos(th), y + 0.4 * length * math.sin(th), th,
                                           0.2 * length, 0.8 * width)

@@ -5,6 +5,11 @@ treat every blocked cell as a solid square and the map's edge as a wall. Rays us
 traversal (Amanatides-Woo DDA), so a ray's range is the exact distance to the first cell square or
 wall it meets. On a 20x20 map 16 rays of 5 m take about 1-2 us in all, where pymunk's
 ``segment_query_first`` costs about 3 us per ray (see ``scripts/bench_env.py``).
+
+Moving obstacles (:mod:`envs.dynamic`) reach the kernels as an ``(M, 7)`` float array, one row per
+obstacle: ``x, y, kind, a, b, cos, sin`` with kind 0 a disc of radius ``a`` and kind 1 a rectangle of
+half-length ``a`` and half-width ``b`` whose long axis points along ``(cos, sin)``. Rays stop at the
+first disc or rectangle as exactly as at a cell square; with ``M = 0`` every range is the grid's.
 """
 
 from __future__ import annotations
@@ -49,6 +54,70 @@ def _ray(occ: np.ndarray, l: float, x: float, y: float, dx: float, dy: float, ma
             return max_range
         if i < 0 or i >= w or j < 0 or j >= h or occ[h - 1 - j, i]:
             return t * l
+
+
+#: an empty obstacle array: rays and clearances see only the grid
+NO_OBSTACLES = np.zeros((0, 7))
+
+
+@numba.njit(cache=True)
+def _ray_obstacles(obst: np.ndarray, x: float, y: float, dx: float, dy: float, best: float) -> float:
+    """The least of ``best`` and the distance along the ray (x, y) + t (dx, dy), |d| = 1, to an obstacle of ``obst``."""
+    for m in range(obst.shape[0]):
+        ox, oy = x - obst[m, 0], y - obst[m, 1]
+        if obst[m, 2] == 0.0:  # disc: |o + t d|^2 = r^2
+            r = obst[m, 3]
+            b = ox * dx + oy * dy
+            c = ox * ox + oy * oy - r * r
+            if c <= 0.0:
+                return 0.0
+            disc = b * b - c
+            if b < 0.0 and disc >= 0.0:
+                t = -b - math.sqrt(disc)
+                if t < best:
+                    best = t
+        else:  # rectangle: slabs in its own frame
+            ca, sa = obst[m, 5], obst[m, 6]
+            px, py = ca * ox + sa * oy, -sa * ox + ca * oy
+            qx, qy = ca * dx + sa * dy, -sa * dx + ca * dy
+            t0, t1 = 0.0, best
+            hit = True
+            for axis in range(2):
+                p, q, half = (px, qx, obst[m, 3]) if axis == 0 else (py, qy, obst[m, 4])
+                if abs(q) < 1e-12:
+                    if p < -half or p > half:
+                        hit = False
+                        break
+                else:
+                    ta, tb = (-half - p) / q, (half - p) / q
+                    if ta > tb:
+                        ta, tb = tb, ta
+                    t0, t1 = max(t0, ta), min(t1, tb)
+                    if t0 > t1:
+                        hit = False
+                        break
+            if hit and t0 < best:
+                best = t0
+    return best
+
+
+@numba.njit(cache=True)
+def cast_rays_obstacles_into(occ: np.ndarray, l: float, x: float, y: float, heading: float, angles: np.ndarray,
+                             max_range: float, obst: np.ndarray, out: np.ndarray) -> None:
+    """Like :func:`cast_rays_into`, the rays also stopping at the moving obstacles ``obst`` ((M, 7), see above)."""
+    for k in range(angles.shape[0]):
+        a = heading + angles[k]
+        dx, dy = math.cos(a), math.sin(a)
+        out[k] = _ray_obstacles(obst, x, y, dx, dy, _ray(occ, l, x, y, dx, dy, max_range))
+
+
+def cast_rays_obstacles(occ: np.ndarray, l: float, x: float, y: float, heading: float, angles: np.ndarray,
+                        max_range: float, obst: np.ndarray) -> np.ndarray:
+    """Ranges (m) of rays from (x, y) at ``heading + angles`` to the first cell square, wall or moving obstacle."""
+    out = np.empty(len(angles))
+    cast_rays_obstacles_into(occ, float(l), float(x), float(y), float(heading), np.asarray(angles, dtype=np.float64),
+                             float(max_range), np.ascontiguousarray(obst, dtype=np.float64).reshape(-1, 7), out)
+    return out
 
 
 @numba.njit(cache=True)
@@ -164,6 +233,75 @@ def footprint_clearance(occ: np.ndarray, l: float, x: float, y: float, heading: 
     return best
 
 
+@numba.njit(cache=True)
+def _rect_corners(x: float, y: float, ux: float, uy: float, hl: float, hw: float) -> tuple[np.ndarray, np.ndarray]:
+    cx = np.empty(4)
+    cy = np.empty(4)
+    for k in range(4):
+        sl = hl if k == 0 or k == 3 else -hl
+        sw = hw if k < 2 else -hw
+        cx[k] = x + sl * ux - sw * uy
+        cy[k] = y + sl * uy + sw * ux
+    return cx, cy
+
+
+@numba.njit(cache=True)
+def _point_rect_dist(px: float, py: float, x: float, y: float, ux: float, uy: float, hl: float, hw: float) -> float:
+    dx, dy = px - x, py - y
+    a, b = abs(ux * dx + uy * dy), abs(-uy * dx + ux * dy)
+    ex, ey = max(a - hl, 0.0), max(b - hw, 0.0)
+    return math.sqrt(ex * ex + ey * ey)
+
+
+@numba.njit(cache=True)
+def _rect_rect_dist(x1: float, y1: float, u1x: float, u1y: float, hl1: float, hw1: float,
+                    x2: float, y2: float, u2x: float, u2y: float, hl2: float, hw2: float) -> float:
+    """Distance between two rotated rectangles (0 when they overlap), by separating axes then corner-edge distances."""
+    c1x, c1y = _rect_corners(x1, y1, u1x, u1y, hl1, hw1)
+    c2x, c2y = _rect_corners(x2, y2, u2x, u2y, hl2, hw2)
+    separated = False
+    for axis in range(4):
+        if axis == 0:
+            ax, ay = u1x, u1y
+        elif axis == 1:
+            ax, ay = -u1y, u1x
+        elif axis == 2:
+            ax, ay = u2x, u2y
+        else:
+            ax, ay = -u2y, u2x
+        lo1, hi1, lo2, hi2 = np.inf, -np.inf, np.inf, -np.inf
+        for k in range(4):
+            p1 = c1x[k] * ax + c1y[k] * ay
+            p2 = c2x[k] * ax + c2y[k] * ay
+            lo1, hi1, lo2, hi2 = min(lo1, p1), max(hi1, p1), min(lo2, p2), max(hi2, p2)
+        if hi1 <= lo2 or hi2 <= lo1:
+            separated = True
+            break
+    if not separated:
+        return 0.0
+    best = np.inf
+    for k in range(4):
+        best = min(best, _point_rect_dist(c1x[k], c1y[k], x2, y2, u2x, u2y, hl2, hw2))
+        best = min(best, _point_rect_dist(c2x[k], c2y[k], x1, y1, u1x, u1y, hl1, hw1))
+    return best
+
+
+@numba.njit(cache=True)
+def obstacle_clearance(x: float, y: float, heading: float, length: float, width: float, obst: np.ndarray) -> float:
+    """Distance (m) from the AGV's rectangle to the nearest moving obstacle of ``obst`` (0 touching, inf if none)."""
+    ux, uy = math.cos(heading), math.sin(heading)
+    hl, hw = 0.5 * length, 0.5 * width
+    best = np.inf
+    for m in range(obst.shape[0]):
+        if obst[m, 2] == 0.0:
+            d = _point_rect_dist(obst[m, 0], obst[m, 1], x, y, ux, uy, hl, hw) - obst[m, 3]
+        else:
+            d = _rect_rect_dist(x, y, ux, uy, hl, hw, obst[m, 0], obst[m, 1], obst[m, 5], obst[m, 6], obst[m, 3],
+                                obst[m, 4])
+        best = min(best, max(0.0, d))
+    return best
+
+
 def footprint_corners(x: float, y: float, heading: float, length: float, width: float) -> np.ndarray:
     """(4, 2) corners of the AGV rectangle (front-left, rear-left, rear-right, front-right)."""
     ux, uy = math.cos(heading), math.sin(heading)
@@ -177,8 +315,11 @@ def footprint_corners(x: float, y: float, heading: float, length: float, width: 
 @numba.njit(cache=True)
 def observe_into(obs: np.ndarray, occ: np.ndarray, l: float, x: float, y: float, heading: float, speed: float,
                  yaw_rate: float, angles: np.ndarray, max_range: float, goal: np.ndarray, waypoints: np.ndarray,
-                 first: int, k: int, clip: float, low: np.ndarray, high: np.ndarray) -> None:
-    """Fill a flat observation: goal, the K waypoints from index ``first`` (body frame), velocity, heading, rays."""
+                 first: int, k: int, clip: float, low: np.ndarray, high: np.ndarray, obst: np.ndarray) -> None:
+    """Fill a flat observation: goal, the K waypoints from index ``first`` (body frame), velocity, heading, rays.
+
+    The rays stop at the moving obstacles ``obst`` too ((M, 7); none with ``M = 0``).
+    """
     c, s = math.cos(heading), math.sin(heading)
     n_wp = waypoints.shape[0]
     for j in range(k + 1):
@@ -197,6 +338,10 @@ def observe_into(obs: np.ndarray, occ: np.ndarray, l: float, x: float, y: float,
     obs[base], obs[base + 1], obs[base + 2], obs[base + 3] = speed, yaw_rate, c, s
     for r in range(angles.shape[0]):
         a = heading + angles[r]
-        obs[base + 4 + r] = _ray(occ, l, x, y, math.cos(a), math.sin(a), max_range)
+        dx, dy = math.cos(a), math.sin(a)
+        rng = _ray(occ, l, x, y, dx, dy, max_range)
+        if obst.shape[0]:
+            rng = _ray_obstacles(obst, x, y, dx, dy, rng)
+        obs[base + 4 + r] = rng
     for i in range(obs.shape[0]):
         obs[i] = min(high[i], max(low[i], obs[i]))

@@ -10,6 +10,8 @@ lookahead_gain * speed``, capped at ``lookahead_max``), with the pure-pursuit cu
 * a gentler corner (the 45 degree turns) is taken smoothly at ``corner_speed`` at most;
 * whenever the heading error to the lookahead point exceeds ``rotate_angle`` the AGV turns in place
   until the error is below ``rotate_done_angle`` (hysteresis);
+* with ``turn_in_place=True`` (footprint-aware plans, :data:`TURN_IN_PLACE`) every corner is a stop
+  point and every heading change happens in place at the waypoint, as the planner's footprint model assumes;
 * speed is limited by a braking profile ``v <= sqrt(v_end^2 + 2 a d)`` towards every corner within
   ``preview`` metres and towards the goal, with ``a = brake_fraction * max_accel``.
 
@@ -36,7 +38,17 @@ from typing import Any
 
 import numpy as np
 
+from envs.config import FOOTPRINT_WAYPOINT_TOLERANCE
 from envs.episode import run_episode
+
+#: waypoint tolerance (m) of a footprint-aware drive (:data:`envs.config.FOOTPRINT_WAYPOINT_TOLERANCE`)
+TURN_TOLERANCE = FOOTPRINT_WAYPOINT_TOLERANCE
+#: how the tracker drives a footprint-aware plan (``turn_in_place=True``): every corner of the path (all
+#: are 45 degrees or more) is a stop point, the AGV brakes to it and turns in place until its heading is
+#: within a degree of the next move, so it drives the straight moves and in-place turns the planner checked
+TURN_IN_PLACE: dict[str, Any] = {"turn_in_place": True, "stop_angle": math.radians(20.0),
+                                 "rotate_angle": math.radians(20.0), "rotate_done_angle": math.radians(1.0),
+                                 "creep_speed": 0.05}
 
 
 def drive(env: Any, tracker: PurePursuit | None = None, *, seed: int | None = None, options: dict | None = None,
@@ -69,11 +81,16 @@ class PurePursuit:
     brake_fraction: float = 0.5  # share of max_accel used for the braking profile
     preview: float = 2.5  # m of path looked at for braking
     obs_slices: dict[str, slice] | None = None  # flat-observation layout (env.unwrapped.obs_slices)
+    turn_in_place: bool = False  # footprint-aware plans: stop at every corner and turn in place there (see below)
     _rotating: bool = field(default=False, init=False, repr=False)
 
     @classmethod
     def from_env(cls, env: Any, **overrides: Any) -> PurePursuit:
-        """A tracker matching an env's drive limits, waypoint tolerance and observation layout."""
+        """A tracker matching an env's drive limits, waypoint tolerance and observation layout.
+
+        When the env plans with a ``footprint`` planner option, or ``turn_in_place=True`` is given, the
+        tracker drives like the footprint model assumes (:data:`TURN_IN_PLACE`).
+        """
         u = env.unwrapped
         s = u.spec_agv
         kw: dict[str, Any] = {
@@ -82,6 +99,10 @@ class PurePursuit:
         }
         if u.waypoint_tolerance > 0:
             kw["reach_tolerance"] = u.waypoint_tolerance
+        if overrides.get("turn_in_place", bool((getattr(u, "planner_options", None) or {}).get("footprint"))
+                         and getattr(u, "planner", None) is not None):
+            kw.update(TURN_IN_PLACE)
+            kw["reach_tolerance"] = min(kw.get("reach_tolerance", TURN_TOLERANCE), TURN_TOLERANCE)
         kw.update(overrides)
         return cls(**kw)
 
@@ -144,6 +165,11 @@ class PurePursuit:
             b = math.atan2(poly[i + 1][1] - poly[i][1], poly[i + 1][0] - poly[i][0])
             return abs(math.remainder(b - a, math.tau))
 
+        stop_angle, rotate_angle, done_angle = self.stop_angle, self.rotate_angle, self.rotate_done_angle
+        if self.turn_in_place:
+            stop_angle = min(stop_angle, TURN_IN_PLACE["stop_angle"])
+            rotate_angle = min(rotate_angle, TURN_IN_PLACE["rotate_angle"])
+            done_angle = min(done_angle, TURN_IN_PLACE["rotate_done_angle"])
         a_brake = self.brake_fraction * self.max_accel
         v_cap = self.speed
         lookahead = min(self.lookahead_max, self.lookahead_min + self.lookahead_gain * abs(v))
@@ -158,7 +184,7 @@ class PurePursuit:
                 break
             last = i == n - 1
             ang = 0.0 if last else turn(i)
-            if last or ang >= self.stop_angle:  # stop point: brake to it, never look past it
+            if last or ang >= stop_angle:  # stop point: brake to it, never look past it
                 d = max(0.0, acc - 0.5 * self.reach_tolerance)
                 v_cap = min(v_cap, max(self.creep_speed, math.sqrt(2.0 * a_brake * d)))
                 if target is None:
@@ -171,9 +197,9 @@ class PurePursuit:
         if target is None:
             target = poly[-1]
         alpha = math.atan2(target[1], target[0])
-        if abs(alpha) > self.rotate_angle:
+        if abs(alpha) > rotate_angle:
             self._rotating = True
-        elif abs(alpha) < self.rotate_done_angle:
+        elif abs(alpha) < done_angle:
             self._rotating = False
         if self._rotating:
             return 0.0, max(-self.max_yaw_rate, min(self.max_yaw_rate, self.yaw_gain * alpha))

@@ -180,21 +180,22 @@ def agv_group(module: str) -> str | None:
                          "docs/architecture.md")
 
 
-#: envs' rooms, bottom up: the simulator itself, evaluation, RL, the command line
+#: envs' rooms, bottom up: the simulator itself, local planners, evaluation, RL, the command line
 ENVS_ALLOWED: dict[str, set[str]] = {
     "sim": {"sim"},
-    "eval": {"sim", "eval"},
-    "rl": {"sim", "eval", "rl"},
-    "cli": {"sim", "eval", "rl", "cli"},
+    "local": {"sim", "local"},
+    "eval": {"sim", "local", "eval"},
+    "rl": {"sim", "local", "eval", "rl"},
+    "cli": {"sim", "local", "eval", "rl", "cli"},
 }
 
 
 def envs_group(module: str) -> str | None:
-    """The room of an ``envs`` module: ``eval``, ``rl``, ``cli``, or ``sim`` for the top-level modules."""
+    """The room of an ``envs`` module: ``local``, ``eval``, ``rl``, ``cli``, or ``sim`` for the top-level modules."""
     if not in_package(module, "envs"):
         return None
     parts = module.split(".")
-    return parts[1] if len(parts) > 1 and parts[1] in ("eval", "rl", "cli") else "sim"
+    return parts[1] if len(parts) > 1 and parts[1] in ("local", "eval", "rl", "cli") else "sim"
 
 
 def docstring_nodes(tree: ast.AST) -> set[int]:

@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 from agv_aco.core.grid import GridMap
 from agv_aco.maps import load_map
 from agv_aco.planners import plan, planner_info
-from agv_aco.validate import FALSE_WORDS, TRUE_WORDS, Bool, Choice, Int, Optional, Real, parse_bool, rules_of
+from agv_aco.validate import FALSE_WORDS, TRUE_WORDS, Bool, Choice, Int, Optional, Pair, Real, parse_bool, rules_of
 from envs.config import EnvConfig
 
 FAST = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -196,6 +196,11 @@ def _rule_accepts(rule, value) -> bool:
             and (v < rule.high or (v == rule.high and not rule.high_open))
     if isinstance(rule, Choice):
         return isinstance(value, str) and value in rule.values
+    if isinstance(rule, Pair):  # a length-2 sequence (not text or a mapping) of what the inner rule accepts
+        if isinstance(value, (str, bytes, dict)) or not isinstance(value, (tuple, list, np.ndarray)) \
+                or np.ndim(value) != 1 or len(value) != 2:
+            return False
+        return all(_rule_accepts(rule.rule, v) for v in value)
     raise AssertionError(f"no oracle for {rule!r}")
 
 

@@ -60,9 +60,12 @@ def random_task(grid: GridMap, rng_or_seed: int | np.random.Generator | None, mi
     rng = _rng(rng_or_seed, "rng_or_seed")
     min_fraction = check_real("min_fraction", min_fraction, 0.0, 1.0)
     tries = check_int("tries", tries, 1)
-    region = largest_region(grid)
-    rows, cols = np.nonzero(region)
-    want = min_fraction * math.hypot(*grid.shape)
+    rows, cols = np.nonzero(largest_region(grid))
+    return _draw_pair(rows, cols, rng, min_fraction * math.hypot(*grid.shape), tries)
+
+
+def _draw_pair(rows: np.ndarray, cols: np.ndarray, rng: np.random.Generator, want: float, tries: int) -> Task:
+    """Of ``tries`` random pairs of the cells ``(rows[i], cols[i])``, the first ``want`` apart, else the farthest."""
     best, best_d = None, -1.0
     for _ in range(tries):
         a, b = rng.integers(len(rows), size=2)
@@ -100,3 +103,32 @@ def check_task(grid: GridMap, start: Cell, goal: Cell, what: str = "task") -> Ta
         raise ValueError(f"{what}: start {start} and goal {goal} are not connected on {grid.name or grid!r} "
                          "(no path of free cells under the forbidden-grid rule)")
     return start, goal
+
+
+def random_tasks(grid: GridMap, n: int, seed: int, min_fraction: float = 0.4, tries: int = 1000) -> list[Task]:
+    """``n`` distinct seeded tasks of :func:`random_task`, drawn one after another from one generator.
+
+    The first is ``random_task(grid, seed)`` itself; a pair already drawn (either way round) is drawn
+    again. A map whose largest region cannot give ``n`` distinct pairs is a ValueError naming it.
+    The same list is every source of these tasks: ``agv-aco evaluate --tasks N`` and the env's
+    ``scenarios=random_tasks(grid, n, seed)``.
+    """
+    n = check_int("the number of tasks", n, 1, 100_000)
+    rng = _rng(check_int("seed", seed, 0))
+    min_fraction = check_real("min_fraction", min_fraction, 0.0, 1.0)
+    tries = check_int("tries", tries, 1)
+    rows, cols = np.nonzero(largest_region(grid))  # once: every draw is random_task's on this region
+    want = min_fraction * math.hypot(*grid.shape)
+    out: list[Task] = []
+    seen: set[frozenset] = set()
+    for _ in range(20 * n + 100):
+        s, g = _draw_pair(rows, cols, rng, want, tries)
+        key = frozenset((s, g))
+        if s == g or key in seen:
+            continue
+        seen.add(key)
+        out.append((s, g))
+        if len(out) == n:
+            return out
+    raise ValueError(f"{grid.name or 'the map'}: only {len(out)} distinct tasks found in its largest region, "
+                     f"{n} asked for; ask for fewer")

@@ -4,6 +4,7 @@ import dataclasses
 
 from agv_aco.planners.aco.colony import run_aco
 from agv_aco.planners.aco.config import ABLATION_VARIANTS, BASIC, IMPROVED, AcoConfig
+from agv_aco.planners.aco.plus import PLUS, run_aco_plus
 from agv_aco.planners.astar import SearchConfig, astar, dijkstra
 from agv_aco.planners.registry import (
     PlannerInfo,
@@ -26,6 +27,9 @@ register_planner("aco-improved", run_aco, IMPROVED, seeded=True,
                  description="improved ACO: eq. 6 init, repaired eq. 10, eq. 12 alpha, forbidden grid + dead corners")
 register_planner("aco-improved-literal", run_aco, dataclasses.replace(IMPROVED, heuristic="literal"), seeded=True,
                  description="improved ACO with eq. 10 read literally (guards (a), (c))")
+register_planner("aco-plus", run_aco_plus, PLUS, seeded=True,
+                 description="the project's ACO for large and maze-like maps (not the paper's): progress heuristic, "
+                             "backtracking, corridor local search, MAX-MIN schedule, restarts")
 for _name, _changes in ABLATION_VARIANTS.items():
     register_planner(_name, run_aco, dataclasses.replace(BASIC, **_changes), seeded=True,
                      description=f"ablation: basic ACO with {_changes}")

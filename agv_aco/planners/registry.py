@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from agv_aco.core.grid import Cell, GridMap
+from agv_aco.core.footprint import Footprint, footprint_path_problems
+from agv_aco.core.grid import Cell, GridMap, direction_label
 from agv_aco.maps.catalog import resolve_map
 from agv_aco.planners.result import PlanResult
 from agv_aco.specs import parse_spec
@@ -105,7 +106,26 @@ def plan(grid: GridMap | str | os.PathLike, start: Cell, goal: Cell, planner: st
     t0 = time.perf_counter()
     result = info.run(grid, start, goal, config, seed if info.seeded else None)
     result.planner = planner
+    footprint = getattr(config, "footprint", None)
+    if footprint is not None and result.success and result.headings is None:
+        result = _check_footprint(grid, result, Footprint(float(footprint[0]), float(footprint[1]),
+                                                          float(getattr(config, "margin", 0.05))))
     result.stats.setdefault("time_s", time.perf_counter() - t0)
+    return result
+
+
+def _check_footprint(grid: GridMap, result: PlanResult, fp: Footprint) -> PlanResult:
+    """A planner that took the ``footprint`` option but planned for a point: keep its path only if it is safe."""
+    headings = [direction_label(b[0] - a[0], b[1] - a[1]) - 1 for a, b in zip(result.path[:-1], result.path[1:], strict=True)]
+    headings.append(headings[-1] if headings else 0)
+    problems = footprint_path_problems(grid, fp, result.path, headings)
+    if problems:
+        return PlanResult(False, [], float("inf"), 0, result.planner, stats=result.stats, history=result.history,
+                          reason=f"planner {result.planner!r} does not plan for the footprint and its path is not safe "
+                                 f"for the {fp.describe()}: {problems[0]}")
+    result.headings = headings
+    result.turn_points = [i for i in range(1, len(headings) - 1) if headings[i] != headings[i - 1]]
+    result.stats["footprint_checked_after"] = True
     return result
 
 

@@ -30,6 +30,10 @@ class PlanResult:
     reason: str | None = None
     stats: dict[str, Any] = field(default_factory=dict)
     history: dict[str, np.ndarray] = field(default_factory=dict)
+    #: footprint-aware plans only: the heading (direction index 0-7, :data:`agv_aco.core.grid.DIRECTION_OFFSETS`)
+    #: the AGV has leaving each path cell (the last: arriving), and the indices of the cells where it turns in place
+    headings: list[int] | None = None
+    turn_points: list[int] | None = None
 
     def to_dict(self, include_history: bool = False) -> dict[str, Any]:
         """JSON-ready dict (numpy values turned into Python ones)."""
@@ -43,6 +47,9 @@ class PlanResult:
             "time_s": self.stats.get("time_s"),
             "stats": jsonable(self.stats),
         }
+        if self.headings is not None:
+            out["headings"] = list(self.headings)
+            out["turn_points"] = list(self.turn_points or [])
         if include_history:
             out["history"] = jsonable(self.history)
         return out

@@ -14,12 +14,12 @@ import importlib
 import json
 import os
 import sys
-import tempfile
 import time
 from collections import Counter
 from pathlib import Path
 from typing import Any
 
+from agv_aco.plain import write_text_atomic
 from agv_aco.planners import planner_info
 from agv_aco.planners.aco.colony import check_resources
 from agv_aco.planners.aco.config import AcoConfig
@@ -28,11 +28,12 @@ from agv_aco.validate import check_int, check_real, output_file
 from envs.cli.plan import parse_cell
 from envs.config import EnvConfig, env_rules
 from envs.env import AGVGridEnv
-from envs.eval.cases import MapCase, file_cases, generated_cases
+from envs.eval.backends import BACKENDS, default_workers, make_backend
+from envs.eval.cases import MapCase, file_cases, generated_cases, scen_cases, warehouse_cases
 from envs.eval.manifest import RUN_OWNED_ENV, load_drivers, manifest_path
 from envs.eval.specs import EvalSpec, check_specs
 from envs.eval.store import lock_path
-from envs.eval.summary import summarize, summary_markdown
+from envs.eval.summary import summarize, summary_columns, summary_markdown
 from envs.eval.sweep import DEFAULT_PLANNERS, run_sweep
 from envs.rl.drivers import register_driver_kinds
 
@@ -79,7 +80,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--planners", default=DEFAULT_PLANNERS,
                    help=f"comma-separated specs NAME[:key=value...] or PREFIX:ARG[:key=value...] (default {DEFAULT_PLANNERS})")
     p.add_argument("--maps", type=int, default=None,
-                   help="random maps from the generator (default 100, or 0 when --map-files is given)")
+                   help="random maps from the generator (default 100, or 0 when --map-files, --scen or --warehouse is given)")
     p.add_argument("--size", type=parse_size, default=20, help="random map size N or HxW (default 20, the paper's)")
     p.add_argument("--density", type=float, default=0.3, help="random map obstacle density (default 0.3, the paper's)")
     p.add_argument("--map-files", nargs="+", default=[], metavar="PATH",
@@ -88,9 +89,24 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="start/goal on map files: nearest free cells to the corners (default) or a seeded random pair")
     p.add_argument("--start", type=parse_cell, help="start cell ROW,COL on every map file (overrides --task)")
     p.add_argument("--goal", type=parse_cell, help="goal cell ROW,COL on every map file (overrides --task)")
+    p.add_argument("--tasks", type=int, metavar="N",
+                   help="N distinct seeded random tasks per map file and warehouse (map ids STEM-taskSEED-K, task "
+                        "random:K); overrides --task")
+    p.add_argument("--scen", nargs="+", default=[], metavar="FILE.scen",
+                   help="MovingAI scenario files: one task per row, with its published optimal length (the map from the "
+                        "row's map field: beside the file, in ../maps, or in --map-dir)")
+    p.add_argument("--rows", type=int, metavar="K", help="the first K rows of each --scen file (default all)")
+    p.add_argument("--bucket", type=int, metavar="B", help="the rows of bucket B of each --scen file")
+    p.add_argument("--map-dir", metavar="DIR", help="the folder of the --scen files' maps")
+    p.add_argument("--warehouse", action="append", default=[], metavar="SPEC",
+                   help="a generated warehouse layout KEY=VALUE,... of agv_aco.maps.warehouse (shelf_length, "
+                        "shelf_depth, shelf_rows, shelf_cols, aisle, end_width, border), repeatable")
     p.add_argument("--seed", type=int, default=0, help="base seed: random maps S..S+N-1, run seeds S..S+K-1 (default 0)")
     p.add_argument("--seeds-per-map", type=int, default=1, help="runs per (map, planner), seeds S..S+K-1 (default 1)")
     p.add_argument("--footprint", default="0.6,0.4", help="AGV LENGTH,WIDTH in m (default 0.6,0.4)")
+    p.add_argument("--dynamic", type=int, default=None, metavar="N",
+                   help="N moving obstacles in every run (shorthand for --env dynamic_obstacles=N; the dict form "
+                        "through --env dynamic_obstacles=count:6,behaviour:crossing)")
     p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
                    help="extra AGVGridEnv argument, repeatable (e.g. --env max_speed=2 --env time_limit=200)")
     p.add_argument("--stuck-time", type=float, default=8.0,
@@ -99,7 +115,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--resume", action="store_true", default=True,
                    help="resume an existing CSV: skip its (map_id, planner, seed) rows, append the rest (the default)")
     p.add_argument("--overwrite", action="store_true", help="replace the existing CSV and its manifest instead of resuming")
-    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="worker processes, or the CPUs of a local Ray (default: this machine's CPU count)")
+    p.add_argument("--backend", choices=BACKENDS, default="local",
+                   help="where the runs execute: local processes (default) or Ray, one task per run")
+    p.add_argument("--address", metavar="ADDR", help="with --backend ray: join the Ray cluster at ADDR (else start one)")
     p.add_argument("--import", dest="imports", action="append", default=[], metavar="MODULE",
                    help="import MODULE first (in every worker too): a module that registers driver kinds")
     p.add_argument("--summary", metavar="FILE", help="also write the summary (Markdown table + JSON beside it)")
@@ -118,15 +138,52 @@ def _import_modules(modules: list[str]) -> None:
             raise ValueError(f"--import {m}: module {m!r} raised {type(exc).__name__} on import: {exc}") from None
 
 
-def _workers(requested: int) -> int:
-    """``--workers``: >= 1; above the CPU count a warning on stderr and capped to it."""
-    n = check_int("--workers", requested, 1)
+def _workers(requested: int | None) -> int:
+    """``--workers``: >= 1 (default: the CPU count); above the CPU count a warning on stderr and capped to it."""
+    n = default_workers() if requested is None else check_int("--workers", requested, 1)
     cpus = os.cpu_count() or 1
     if n > cpus:
         print(f"agv-aco evaluate: warning: --workers {n} is more than the {cpus} CPU(s) of this machine; "
               f"using {cpus}", file=sys.stderr)
         n = cpus
     return n
+
+
+def _backend(args: argparse.Namespace, workers: int):
+    """``--backend`` and ``--address`` checked: the address only with ray, non-empty."""
+    if args.address is not None and args.backend != "ray":
+        raise ValueError("--address joins a Ray cluster: give it with --backend ray")
+    if args.address is not None and not str(args.address).strip():
+        raise ValueError("--address must be a Ray address (HOST:PORT, or 'auto'), got an empty text")
+    return make_backend(args.backend, workers, args.address)
+
+
+def _task_source_cases(args: argparse.Namespace, seed: int) -> list[MapCase]:
+    """The cases of ``--map-files`` (``--task``/``--start``/``--goal``/``--tasks``), ``--warehouse`` and ``--scen``."""
+    tasks = None if args.tasks is None else check_int("--tasks", args.tasks, 1, 10_000)
+    if tasks is not None and not (args.map_files or args.warehouse):
+        raise ValueError("--tasks N applies to --map-files and --warehouse (random maps run corner to corner; "
+                         "--scen files give their own tasks)")
+    if tasks is not None and (args.start or args.goal):
+        raise ValueError("--tasks N draws the starts and goals: give it without --start/--goal")
+    if (args.rows is not None or args.bucket is not None or args.map_dir is not None) and not args.scen:
+        raise ValueError("--rows, --bucket and --map-dir choose rows and maps of --scen files: give --scen FILE.scen")
+    if args.rows is not None and args.bucket is not None:
+        raise ValueError("give either --rows K or --bucket B, not both")
+    if args.map_dir is not None and not Path(args.map_dir).is_dir():
+        raise ValueError(f"--map-dir {args.map_dir}: not a folder")
+    if args.rows is not None:
+        check_int("--rows", args.rows, 1)
+    if args.bucket is not None:
+        check_int("--bucket", args.bucket, 0)
+    cases: list[MapCase] = []
+    if args.map_files:
+        cases += file_cases(args.map_files, args.task, seed, args.start, args.goal, tasks)
+    if args.warehouse:
+        cases += warehouse_cases(args.warehouse, tasks, seed)
+    for scen in args.scen:
+        cases += scen_cases(scen, args.rows, args.bucket, args.map_dir)
+    return cases
 
 
 def run_env_kwargs(texts: list[str], footprint: str, command: str = "evaluate") -> dict[str, Any]:
@@ -207,23 +264,6 @@ def _output_paths(out_text: str, summary_text: str | None) -> tuple[Path, Path |
     return out, summary
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to a temporary file beside ``path`` and rename it over ``path``."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        mask = os.umask(0)
-        os.umask(mask)
-        os.fchmod(fd, 0o666 & ~mask)  # mkstemp makes 0600; the summary is as readable as any other file
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def run(args: argparse.Namespace) -> int:
     """Check every input, build the map cases, run the sweep (resuming), print the summary; 1 if any run raised."""
     register_driver_kinds()
@@ -234,7 +274,7 @@ def run(args: argparse.Namespace) -> int:
     seed = check_int("--seed", args.seed, 0)
     stuck_time = check_real("--stuck-time", args.stuck_time, 0.0, low_open=True)
     workers = _workers(args.workers)
-    n_maps = args.maps if args.maps is not None else (0 if args.map_files else 100)
+    n_maps = args.maps if args.maps is not None else (0 if args.map_files or args.scen or args.warehouse else 100)
     n_maps = check_int("--maps", n_maps, 0, 1_000_000)
     h, w = (args.size, args.size) if isinstance(args.size, int) else args.size
     check_int("--size (height)", h, 2, 10_000), check_int("--size (width)", w, 2, 10_000)
@@ -244,12 +284,18 @@ def run(args: argparse.Namespace) -> int:
                          f"{MAX_MAP_CELLS:,}; use fewer or smaller maps")
     if (args.start or args.goal) and not args.map_files:
         raise ValueError("--start and --goal apply to --map-files only (random maps run top-left to bottom-right)")
-    env_kwargs = run_env_kwargs(args.env, args.footprint)
+    env_texts = list(args.env)
+    if args.dynamic is not None:
+        check_int("--dynamic", args.dynamic, 0, 256)
+        if any(t.split("=", 1)[0].strip() == "dynamic_obstacles" for t in env_texts):
+            raise ValueError("--dynamic N and --env dynamic_obstacles=... both set the moving obstacles; give one")
+        env_texts.append(f"dynamic_obstacles={args.dynamic}")
+    env_kwargs = run_env_kwargs(env_texts, args.footprint)
+    backend = _backend(args, workers)
     cases = generated_cases(n_maps, (h, w), density, seed) if n_maps else []
-    if args.map_files:
-        cases += file_cases(args.map_files, args.task, seed, args.start, args.goal)
+    cases += _task_source_cases(args, seed)
     if not cases:
-        raise ValueError("no maps: give --maps N and/or --map-files")
+        raise ValueError("no maps: give --maps N, --map-files, --scen and/or --warehouse")
     ids = [c.map_id for c in cases]
     dup = sorted(i for i, n in Counter(ids).items() if n > 1)
     if dup:
@@ -262,24 +308,25 @@ def run(args: argparse.Namespace) -> int:
     seeds = list(range(seed, seed + seeds_per_map))
     t0 = time.perf_counter()
     res = run_sweep(cases, specs, seeds, out, workers=workers, env_kwargs=env_kwargs, stuck_time_s=stuck_time,
-                    overwrite=args.overwrite, progress=not args.quiet, modules=args.imports, drivers=drivers)
+                    overwrite=args.overwrite, progress=not args.quiet, modules=args.imports, drivers=drivers,
+                    backend=backend)
     wall = time.perf_counter() - t0
     texts = [p.text for p in parsed]
     keys = {(c.map_id, sp, s) for c in cases for sp in texts for s in seeds}
     mine = [r for r in res.records if (r.map_id, r.planner, int(r.seed)) in keys]
     rows = summarize(mine, texts)
-    md = summary_markdown(rows)
+    md = summary_markdown(rows, summary_columns(mine))
     fp = env_kwargs["footprint"]
     head = (f"{len(cases)} maps x {len(specs)} planners x {len(seeds)} seeds, footprint {fp[0]:g} x {fp[1]:g} m: "
-            f"{res.new} new runs, {res.skipped} already in {out}, {wall:.1f} s wall with {workers} worker(s). "
+            f"{res.new} new runs, {res.skipped} already in {out}, {wall:.1f} s wall with {backend.describe()}. "
             "Values: mean or rate [95% CI]; collision and clearance figures over driven runs; (ok) = successful runs.")
     print(head)
     print(md)
     if summary is not None:
         plain = [{k: (v.__dict__ if hasattr(v, "low") else v) for k, v in r.items()} for r in rows]
-        _write_atomic(summary.with_suffix(".json"), json.dumps({"wall_time_s": wall, "rows": plain}, indent=1,
+        write_text_atomic(summary.with_suffix(".json"), json.dumps({"wall_time_s": wall, "rows": plain}, indent=1,
                                                                default=str) + "\n")
-        _write_atomic(summary, head + "\n\n" + md + "\n")
+        write_text_atomic(summary, head + "\n\n" + md + "\n")
     for e in res.errors:
         print(f"error: {e}")
     return 1 if res.errors else 0

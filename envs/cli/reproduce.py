@@ -31,7 +31,7 @@ from agv_aco.core.moves import move_matrix
 from agv_aco.experiments import protocols
 from agv_aco.experiments.tables import fmt, to_markdown, write_csv
 from agv_aco.maps import default_task, random_maps, resolve_map
-from agv_aco.plain import jsonable
+from agv_aco.plain import jsonable, replace_atomically, write_text_atomic
 from agv_aco.planners import parse_planner_spec, planner_info
 from agv_aco.planners.aco.colony import check_resources
 from agv_aco.planners.aco.pheromone import initial_pheromone
@@ -104,25 +104,10 @@ def format_table2(rows: list[dict[str, Any]]) -> list[dict[str, str]]:
     return out
 
 
-def _atomic_write(path: Path, write: Any) -> None:
-    """Call ``write(tmp_path)`` on a temporary file beside ``path``, then rename it into place (never half a file)."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")  # not mkstemp: keep the umask's file mode
-    try:
-        write(Path(tmp))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _write_text(path: Path, text: str) -> None:
-    _atomic_write(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
-
-
 def _save(rows: list[dict[str, Any]], out: Path, stem: str, md: str) -> None:
-    _atomic_write(out / f"{stem}.csv", lambda tmp: write_csv(rows, tmp))
-    _write_text(out / f"{stem}.json", json.dumps(jsonable(rows), indent=1))
-    _write_text(out / f"{stem}.md", md + "\n")
+    replace_atomically(out / f"{stem}.csv", lambda tmp: write_csv(rows, tmp))
+    write_text_atomic(out / f"{stem}.json", json.dumps(jsonable(rows), indent=1))
+    write_text_atomic(out / f"{stem}.md", md + "\n")
 
 
 def check_out(path: str, overwrite: bool) -> Path:
@@ -264,7 +249,7 @@ def run(args: argparse.Namespace) -> int:
     summary["failed_planners"] = failed
     summary["complete"] = True
     summary["wall_time_s"] = time.perf_counter() - t0
-    _write_text(out / SUMMARY, json.dumps(jsonable(summary), indent=1))  # last: marks a complete run
+    write_text_atomic(out / SUMMARY, json.dumps(jsonable(summary), indent=1))  # last: marks a complete run
     print(f"\nwrote {out}/ in {summary['wall_time_s']:.1f} s")
     if failed:  # a finding when one planner fails (basic ants die); an empty table when both do
         print(f"agv-aco reproduce: {' and '.join(failed)} found no path on any of the {args.seeds} seeds"

@@ -14,13 +14,12 @@ import dataclasses
 import hashlib
 import json
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import agv_aco
-from agv_aco.plain import jsonable
+from agv_aco.plain import jsonable, sha256_file, write_text_atomic
 from agv_aco.planners import planner_info
 from envs.config import default_config, env_rules
 from envs.eval.drivers import Driver, driver_factory
@@ -41,15 +40,6 @@ _WHERE = ("file",)
 def manifest_path(csv_path: str | os.PathLike) -> Path:
     """The manifest beside a results CSV: ``runs.csv`` -> ``runs.csv.manifest.json``."""
     return Path(f"{os.fspath(csv_path)}.manifest.json")
-
-
-def sha256_file(path: str | os.PathLike) -> str:
-    """The sha256 of a file's bytes, read in chunks."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def sha256_json(value: Any) -> str:
@@ -74,6 +64,8 @@ def env_settings(env_kwargs: Mapping[str, Any] | None) -> dict[str, Any]:
             out[k] = rules[k].check(k, v)
     if "time_limit" not in kw:
         out["time_limit"] = "auto"
+    out = {k: dataclasses.asdict(v) if dataclasses.is_dataclass(v) and not isinstance(v, type) else v
+           for k, v in out.items()}  # e.g. dynamic_obstacles: its DynamicSpec
     return jsonable(out)
 
 
@@ -103,7 +95,10 @@ def spec_entry(es: EvalSpec, driver: Driver | None = None) -> dict[str, Any]:
     """What a spec means: a planner's full resolved config, or a driver's text, model hashes, env arguments and planner."""
     if es.kind == "planner":
         config = planner_info(es.name).configure(es.options)
-        return jsonable({"kind": "planner", "name": es.name, "config": dataclasses.asdict(config)})
+        entry = {"kind": "planner", "name": es.name, "config": dataclasses.asdict(config)}
+        if es.local is not None:  # the local planner (DWA, window, replanning) and all its options
+            entry["local"] = dataclasses.asdict(es.local)
+        return jsonable(entry)
     entry: dict[str, Any] = {"kind": "driver", "prefix": es.name, "arg": es.arg, "options": dict(es.options),
                              "files": _model_files(es.arg)}
     if driver is not None:
@@ -211,24 +206,6 @@ def read_manifest(path: str | os.PathLike) -> dict[str, Any] | None:
     return m
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
 def write_manifest(path: str | os.PathLike, manifest: Mapping[str, Any]) -> None:
     """Write the manifest atomically (a temporary file renamed over it), so a killed sweep leaves the old or the new."""
-    p = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=p.parent)
-    try:
-        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; a results file is as readable as any other
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            json.dump(manifest, f, indent=1, sort_keys=True)
-            f.write("\n")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_text_atomic(path, json.dumps(manifest, indent=1, sort_keys=True) + "\n")

@@ -8,6 +8,10 @@ driven length, time to goal, success, collisions and contact time, the footprint
 mean clearance, and whether the run got stuck (no progress along the path for ``stuck_time_s``
 simulated seconds: a corner-cutting path wedges the AGV on the corner) or timed out. A spec whose
 prefix is a registered driver kind (:mod:`envs.eval.drivers`) is driven by that driver instead.
+A planner spec with a local planner (``astar:local=dwa``, ``astar:local=window``,
+``aco-improved:local=dwa:replan=true``; :mod:`envs.local`) is driven by :class:`envs.local.LocalDriver`;
+with moving obstacles (env ``dynamic_obstacles``) the record splits the collisions into static and
+dynamic ones and keeps the closest approach to a moving obstacle and the number of global replans.
 """
 
 from __future__ import annotations
@@ -27,7 +31,8 @@ from envs.env import AGVGridEnv
 from envs.episode import run_episode
 from envs.eval.drivers import Driver, driver_factory
 from envs.eval.specs import EvalSpec, parse_eval_spec
-from envs.tracking import PurePursuit
+from envs.local import LocalDriver
+from envs.tracking import TURN_TOLERANCE, PurePursuit
 
 
 @dataclass
@@ -39,9 +44,11 @@ class RolloutRecord:
     seed: int
     start: str = ""
     goal: str = ""
+    task: str = ""  # where the start and goal came from (set by the sweep from its map case)
     plan_success: bool = False
     plan_time_s: float = math.nan
     planned_length: float = math.nan
+    optimal_length: float = math.nan  # the published optimum of a scenario task (NaN otherwise)
     turns: float = math.nan  # planned turning times
     plan_valid: bool = False  # the path obeys the move rules its planner claims
     corner_cuts: float = math.nan  # diagonal steps that cut an obstacle corner (forbidden-grid violations)
@@ -53,6 +60,10 @@ class RolloutRecord:
     success: bool = False
     collisions: float = math.nan
     contact_time_s: float = math.nan
+    static_collisions: float = math.nan  # collisions with cell squares and walls
+    dynamic_collisions: float = math.nan  # collisions with moving obstacles (env dynamic_obstacles)
+    min_dynamic_clearance: float = math.nan  # footprint to the nearest moving obstacle over the run (NaN: none)
+    replans: float = math.nan  # global replans of a spec with replan=true (0 otherwise)
     min_clearance: float = math.nan  # footprint to the nearest obstacle, minimum over the run's steps
     mean_clearance: float = math.nan
     driven_length: float = math.nan
@@ -176,6 +187,7 @@ def rollout(grid: GridMap, start: Cell, goal: Cell, spec: str | EvalSpec, seed: 
     rec.footprint_length, rec.footprint_width = float(fp[0]), float(fp[1])
 
     path: list[Cell] | None = None
+    turn_in_place = False
     if plan_spec is not None:
         res = plan(grid, start, goal, planner=plan_spec.name, seed=int(seed), **plan_spec.options)
         rec.plan_success = bool(res.success)
@@ -185,6 +197,9 @@ def rollout(grid: GridMap, start: Cell, goal: Cell, spec: str | EvalSpec, seed: 
             rec.wall_time_s = time.perf_counter() - t_wall
             return rec
         path = list(res.path)
+        if res.turn_points is not None:  # a footprint-aware plan: turn in place at the cells the planner checked
+            turn_in_place = True
+            kw.setdefault("waypoint_tolerance", TURN_TOLERANCE)
         rec.planned_length, rec.turns = float(res.length), int(res.turns)
         cc, dc = _claimed_rules(plan_spec, res.stats)
         rec.rules = ("corner-cutting" if cc else "forbidden-grid") + ("" if dc == "none" else f"+dead-corners={dc}")
@@ -204,8 +219,10 @@ def rollout(grid: GridMap, start: Cell, goal: Cell, spec: str | EvalSpec, seed: 
     if len(path or []) == 1:  # start == goal: nothing to drive
         path = None
     env = AGVGridEnv(map=grid, start=start, goal=goal, waypoints=path, planner=None, **kw)
+    if driver is None and es.local is not None:  # a local planner: DWA, sliding window, replanning
+        driver = LocalDriver(es.local, es.name, es.options, int(seed))
     if driver is None:
-        driver = PurePursuit.from_env(env)
+        driver = PurePursuit.from_env(env, turn_in_place=turn_in_place)
     elif hasattr(driver, "bind"):
         driver.bind(env)
     stuck = StuckDetector(stuck_time_s, stuck_distance, path is not None, grid.centre(goal))
@@ -217,6 +234,11 @@ def rollout(grid: GridMap, start: Cell, goal: Cell, spec: str | EvalSpec, seed: 
     rec.timed_out = bool(truncated and not rec.success)
     rec.collisions = int(info["collisions"])
     rec.contact_time_s = float(info["contact_time_s"])
+    rec.static_collisions = int(info["static_collisions"])
+    rec.dynamic_collisions = int(info["dynamic_collisions"])
+    mdc = float(info["min_dynamic_clearance"])
+    rec.min_dynamic_clearance = mdc if math.isfinite(mdc) else math.nan
+    rec.replans = int(getattr(driver, "replans", 0))
     rec.min_clearance = float(info["min_clearance"])
     rec.mean_clearance = float(info["mean_clearance"])
     rec.driven_length = float(info["distance_travelled"])

@@ -13,6 +13,7 @@ from typing import Any
 from agv_aco.planners import planner_info, planner_names
 from agv_aco.specs import parse_options
 from envs.eval.drivers import driver_factory, driver_kinds
+from envs.local import LocalConfig, split_local
 
 
 @dataclass(frozen=True)
@@ -24,6 +25,7 @@ class EvalSpec:
     name: str
     options: dict[str, Any] = field(default_factory=dict)
     arg: str = ""
+    local: LocalConfig | None = None  # a planner spec's local planner (local=..., replan=..., dwa_*, window_*)
 
 
 _OPTION = re.compile(r"^[A-Za-z_]\w*=")
@@ -40,11 +42,12 @@ def parse_eval_spec(spec: str) -> EvalSpec:
     if name in planner_names():
         info = planner_info(name)
         try:
-            opts = info.parse(parse_options(rest))
+            texts, local = split_local(parse_options(rest))
+            opts = info.parse(texts)
             info.configure(opts)
         except ValueError as exc:
             raise ValueError(f"bad spec {spec!r}: {exc}") from None
-        return EvalSpec(text, "planner", name, opts)
+        return EvalSpec(text, "planner", name, opts, local=local if local is not None and local.active else None)
     if driver_factory(name) is not None:
         n_arg = 0
         while n_arg < len(rest) and not _OPTION.match(rest[n_arg]):

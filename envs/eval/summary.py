@@ -1,4 +1,8 @@
-"""The one summary of driven runs: per planner, rates with Wilson intervals and means with t intervals."""
+"""The one summary of driven runs: per planner, rates with Wilson intervals and means with t intervals.
+
+Intervals of non-negative quantities (counts, lengths, times, clearances) are clipped at 0 by construction
+(:func:`agv_aco.stats.mean_ci` ``support``); Wilson intervals lie in [0, 1].
+"""
 
 from __future__ import annotations
 
@@ -6,7 +10,7 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
-from agv_aco.stats import Estimate, mean_ci, proportion_ci
+from agv_aco.stats import NONNEGATIVE, Estimate, mean_ci, proportion_ci
 from envs.eval.rollout import RolloutRecord
 
 
@@ -39,20 +43,28 @@ def summarize(records: Sequence[RolloutRecord], order: Sequence[str] | None = No
             "success": proportion_ci(len(ok), len(rs)),
             "clean": proportion_ci(sum(r.collisions == 0 for r in ok), len(rs)),
             "collision_rate": proportion_ci(sum(r.collisions >= 1 for r in driven), len(driven)),
-            "collisions": mean_ci([r.collisions for r in driven]),
-            "contact_time_s": mean_ci([r.contact_time_s for r in driven]),
-            "min_clearance": mean_ci(mins),
+            "collisions": mean_ci([r.collisions for r in driven], NONNEGATIVE),
+            "contact_time_s": mean_ci([r.contact_time_s for r in driven], NONNEGATIVE),
+            "min_clearance": mean_ci(mins, NONNEGATIVE),
             "worst_clearance": float(min(mins)) if mins else math.nan,
-            "mean_clearance": mean_ci([r.mean_clearance for r in driven]),
+            "mean_clearance": mean_ci([r.mean_clearance for r in driven], NONNEGATIVE),
             "corner_cut_rate": proportion_ci(sum((r.corner_cuts or 0) > 0 for r in rs if r.plan_success),
                                              sum(r.plan_success for r in rs)),
-            "planned_length": mean_ci([r.planned_length for r in rs]),
-            "driven_length": mean_ci([r.driven_length for r in ok]),
-            "turns": mean_ci([r.turns for r in rs]),
-            "driven_turns": mean_ci([r.driven_turns for r in ok]),
-            "time_to_goal_s": mean_ci([r.time_to_goal_s for r in ok]),
-            "plan_time_ms": mean_ci([1000 * r.plan_time_s for r in rs]),
+            "planned_length": mean_ci([r.planned_length for r in rs], NONNEGATIVE),
+            "driven_length": mean_ci([r.driven_length for r in ok], NONNEGATIVE),
+            "turns": mean_ci([r.turns for r in rs], NONNEGATIVE),
+            "driven_turns": mean_ci([r.driven_turns for r in ok], NONNEGATIVE),
+            "time_to_goal_s": mean_ci([r.time_to_goal_s for r in ok], NONNEGATIVE),
+            "plan_time_ms": mean_ci([1000 * r.plan_time_s for r in rs], NONNEGATIVE),
             "stuck_rate": proportion_ci(sum(r.stuck for r in driven), len(driven)),
+            # moving obstacles (env dynamic_obstacles): runs with a collision of each kind, closest approach, replans
+            "dynamic_collision_rate": proportion_ci(sum((r.dynamic_collisions or 0) >= 1 for r in driven), len(driven)),
+            "static_collision_rate": proportion_ci(sum((r.static_collisions or 0) >= 1 for r in driven), len(driven)),
+            "min_dynamic_clearance": mean_ci([r.min_dynamic_clearance for r in driven], NONNEGATIVE),
+            "replans": mean_ci([r.replans for r in driven], NONNEGATIVE),
+            # scenario tasks: planned length over the published optimum, minus 1, in % (planned runs with one)
+            "optimal_gap_pct": mean_ci([round(100 * (r.planned_length / r.optimal_length - 1), 4) for r in rs
+                                        if r.plan_success and math.isfinite(r.optimal_length) and r.optimal_length > 0]),
         })
     return rows
 
@@ -64,6 +76,23 @@ SUMMARY_COLUMNS = [
     ("planned_length", "planned length"), ("driven_length", "driven length (ok)"), ("turns", "planned turns"),
     ("time_to_goal_s", "time to goal s (ok)"), ("plan_time_ms", "plan time ms"), ("stuck_rate", "stuck"),
 ]
+
+
+#: shown when runs had moving obstacles
+DYNAMIC_COLUMNS = [
+    ("dynamic_collision_rate", "dynamic collision rate"), ("static_collision_rate", "static collision rate"),
+    ("min_dynamic_clearance", "min dynamic clearance m"), ("replans", "replans / run"),
+]
+
+
+def summary_columns(records: Sequence[RolloutRecord]) -> list[tuple[str, str]]:
+    """The summary's columns: :data:`SUMMARY_COLUMNS`, plus the gap to the optimum when a run has a published one."""
+    cols = list(SUMMARY_COLUMNS)
+    if any(math.isfinite(r.optimal_length) for r in records):
+        cols.append(("optimal_gap_pct", "gap to optimum %"))
+    if any(math.isfinite(r.min_dynamic_clearance) for r in records):  # runs among moving obstacles
+        cols += DYNAMIC_COLUMNS
+    return cols
 
 
 def summary_markdown(rows: Sequence[dict[str, Any]], columns: Sequence[tuple[str, str]] = SUMMARY_COLUMNS) -> str:

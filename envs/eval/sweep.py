@@ -1,7 +1,8 @@
 """Evaluation sweeps: planners x maps x seeds through :func:`envs.eval.rollout.rollout`, one CSV row per run.
 
-:func:`run_sweep` runs every (map, planner, seed) in worker processes (``forkserver``, plain data in,
-one row dict out), writes each row to the CSV (:mod:`envs.eval.store`) and flushes it as it finishes,
+:func:`run_sweep` runs every (map, planner, seed) on a backend (:mod:`envs.eval.backends`: this process,
+a local ``forkserver`` pool, or Ray; plain data in, one row dict out per run), is the single writer of
+the CSV (:mod:`envs.eval.store`: each row written and flushed as it arrives),
 and on a rerun skips the keys ``(map_id, planner, seed)`` already in the file (resume), so an
 interrupted sweep keeps its rows and never repeats one.
 
@@ -14,26 +15,22 @@ sweep on the same CSV is refused instead of writing every row twice.
 
 from __future__ import annotations
 
-import importlib
-import multiprocessing as mp
+import contextlib
 import os
 import sys
-import traceback
 from collections import Counter
 from collections.abc import Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from tqdm import tqdm
 
-from agv_aco.core.grid import GridMap
 from agv_aco.plain import csv_text
 from agv_aco.validate import check_real
+from envs.eval.backends import LocalBackend, RayBackend, SweepJob
 from envs.eval.cases import MapCase
-from envs.eval.drivers import Driver, driver_kinds, register_driver_kind
+from envs.eval.drivers import Driver, driver_kinds
 from envs.eval.manifest import (
     build_manifest,
     load_drivers,
@@ -43,51 +40,12 @@ from envs.eval.manifest import (
     read_manifest,
     write_manifest,
 )
-from envs.eval.rollout import RolloutRecord, record_from_row, rollout
-from envs.eval.specs import EvalSpec, check_specs, parse_eval_spec
+from envs.eval.rollout import RolloutRecord, record_from_row
+from envs.eval.specs import EvalSpec, check_specs
 from envs.eval.store import CsvSink, read_numbered, record_key, results_lock
 
 #: the default planners of ``agv-aco evaluate``: the optimum, the unsafe baseline and the two ACOs
 DEFAULT_PLANNERS = "astar,astar:corner_cutting=true,aco-basic,aco-improved"
-
-
-_CASES: dict[str, MapCase] = {}
-_OPTS: dict[str, Any] = {}
-
-
-def _warm_up(specs: Sequence[str]) -> None:
-    """Load every planner's numba kernels (and the env's) on a 4x4 map, so no run's plan time includes compiling."""
-    g = GridMap(np.zeros((4, 4), dtype=bool))
-    for spec in specs:
-        es = parse_eval_spec(spec)
-        if es.kind == "planner":
-            try:
-                rollout(g, (0, 0), (3, 3), es, 0, stuck_time_s=1.0, env_kwargs={"time_limit": 2.0})
-            except Exception:  # the real run reports it
-                pass
-
-
-def _init_worker(cases: list[MapCase], opts: dict[str, Any], kinds: dict, modules: list[str],
-                 warm: Sequence[str] = ()) -> None:
-    for m in modules:
-        importlib.import_module(m)
-    for prefix, factory in kinds.items():
-        register_driver_kind(prefix, factory)
-    _CASES.clear()
-    _CASES.update({c.map_id: c for c in cases})
-    _OPTS.clear()
-    _OPTS.update(opts)
-    _warm_up(warm)
-
-
-def _run_one(map_id: str, spec: str, seed: int) -> tuple[bool, Any]:
-    """One run in a worker: (True, row) or (False, error text)."""
-    c = _CASES[map_id]
-    try:
-        rec = rollout(c.grid, c.start, c.goal, spec, seed, map_id=map_id, **_OPTS)
-        return True, rec.to_row()
-    except Exception:  # reported by the parent, never written as a row
-        return False, f"{map_id} {spec} seed {seed}: {traceback.format_exc(limit=3)}"
 
 
 @dataclass
@@ -144,13 +102,15 @@ def open_results(out: str | os.PathLike, manifest: dict[str, Any], overwrite: bo
 def run_sweep(cases: Sequence[MapCase], specs: Sequence[str], seeds: Sequence[int], out: str | os.PathLike,
               workers: int = 1, env_kwargs: dict[str, Any] | None = None, stuck_time_s: float = 8.0,
               overwrite: bool = False, progress: bool = True, limit: int | None = None,
-              modules: Sequence[str] = (), drivers: dict[str, Driver] | None = None) -> SweepResult:
+              modules: Sequence[str] = (), drivers: dict[str, Driver] | None = None,
+              backend: LocalBackend | RayBackend | None = None) -> SweepResult:
     """Run every (case, spec, seed) not yet in ``out``; append each row as it finishes.
 
     ``limit`` stops after that many new runs (a controlled interruption, for tests). ``modules``
     are imported in each worker first (modules that register driver kinds). ``drivers`` are the
     driver-kind specs' drivers when already loaded (else loaded here, once, to hash into the
-    manifest). Holds the lock on ``out`` throughout; see the module docstring for the file rules.
+    manifest). ``backend`` runs them (default: ``LocalBackend(workers)``; :mod:`envs.eval.backends`).
+    Holds the lock on ``out`` throughout; see the module docstring for the file rules.
     """
     parsed = check_specs(list(specs))
     stuck_time_s = check_real("stuck_time_s", stuck_time_s, 0.0, low_open=True)
@@ -165,20 +125,21 @@ def run_sweep(cases: Sequence[MapCase], specs: Sequence[str], seeds: Sequence[in
     out.parent.mkdir(parents=True, exist_ok=True)
     with results_lock(out):
         existing = open_results(out, manifest, overwrite)
-        return _sweep(cases, parsed, seeds, out, existing, int(workers), env_kwargs, stuck_time_s, progress, limit,
-                      modules)
+        backend = backend if backend is not None else LocalBackend(int(workers))
+        return _sweep(cases, parsed, seeds, out, existing, backend, env_kwargs, stuck_time_s, progress, limit, modules)
 
 
 def _sweep(cases: Sequence[MapCase], parsed: list[EvalSpec], seeds: Sequence[int], out: Path,
-           existing: list[RolloutRecord], workers: int, env_kwargs: dict[str, Any] | None, stuck_time_s: float,
-           progress: bool, limit: int | None, modules: Sequence[str]) -> SweepResult:
+           existing: list[RolloutRecord], backend: LocalBackend | RayBackend, env_kwargs: dict[str, Any] | None,
+           stuck_time_s: float, progress: bool, limit: int | None, modules: Sequence[str]) -> SweepResult:
     done = {record_key(r) for r in existing}
     todo = [(c.map_id, p.text, int(s)) for c in cases for s in seeds for p in parsed if (c.map_id, p.text, int(s)) not in done]
     skipped = sum(1 for c in cases for s in seeds for p in parsed) - len(todo)
     if limit is not None:
         todo = todo[: int(limit)]
     opts = {"env_kwargs": dict(env_kwargs or {}), "stuck_time_s": float(stuck_time_s)}
-    kinds = driver_kinds()
+    used_kinds = {p.name for p in parsed if p.kind == "driver"}
+    kinds = {k: f for k, f in driver_kinds().items() if k in used_kinds}  # only what the runs need, for the workers
     sink = CsvSink(out)
     new: list[RolloutRecord] = []
     errors: list[str] = []
@@ -192,32 +153,12 @@ def _sweep(cases: Sequence[MapCase], parsed: list[EvalSpec], seeds: Sequence[int
             errors.append(payload)
         bar.update(1)
 
+    used = {k[0] for k in todo}
+    job = SweepJob([c for c in cases if c.map_id in used], opts, kinds, list(modules), sorted({k[1] for k in todo}))
     try:
-        if workers <= 1 or len(todo) <= 1:
-            _init_worker(list(cases), opts, kinds, list(modules), sorted({k[1] for k in todo}))
-            for key in todo:
-                take(*_run_one(*key))
-        else:
-            method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
-            used = {k[0] for k in todo}
-            with ProcessPoolExecutor(max_workers=int(workers), mp_context=mp.get_context(method), initializer=_init_worker,
-                                     initargs=([c for c in cases if c.map_id in used], opts, kinds, list(modules),
-                                               sorted({k[1] for k in todo}))) as ex:
-                pending = set()
-                it = iter(todo)
-                try:
-                    for key in it:  # keep a bounded queue so an interrupt loses little queued work
-                        pending.add(ex.submit(_run_one, *key))
-                        if len(pending) >= 4 * int(workers):
-                            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                            for f in finished:
-                                take(*f.result())
-                    for f in list(pending):
-                        take(*f.result())
-                except BaseException:
-                    for f in pending:
-                        f.cancel()
-                    raise
+        with contextlib.closing(backend.run(job, todo)) as outcomes:  # closing it cancels the runs not yet done
+            for ok, payload in outcomes:
+                take(ok, payload)
     finally:
         bar.close()
         sink.close()

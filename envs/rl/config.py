@@ -1,4 +1,4 @@
-"""TrainConfig: everything that defines one PPO training run (saved beside the model as JSON), and the map seed ranges."""
+"""TrainConfig: everything that defines one PPO or SAC training run (saved beside the model as JSON), and the map seed ranges."""
 
 from __future__ import annotations
 
@@ -7,21 +7,41 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from agv_aco.validate import Int, Pair, check_choice, check_int, check_real
+from envs.config import EnvConfig
 
 #: map seed ranges: training maps come from [TRAIN_SEED_BASE, VAL_SEED_BASE), validation and test maps above
 TRAIN_SEED_BASE = 0
 VAL_SEED_BASE = 1_000_000
 TEST_SEED_BASE = 2_000_000
 OBS_SETTINGS = ("waypoints", "goal")
-CONFIG_VERSION = 1
+ALGOS = ("ppo", "sac")
+#: 2: ``algo`` and the SAC fields (a version-1 file is a PPO run: the new fields take their defaults)
+CONFIG_VERSION = 2
 #: env arguments that fix the flat observation's layout and scale (a driver pins them for the evaluation)
-OBS_LAYOUT_KEYS = ("n_rays", "ray_range", "n_waypoints", "obs_distance_clip", "max_speed", "max_yaw_rate")
+OBS_LAYOUT_KEYS = ("n_rays", "ray_range", "n_waypoints", "obs_distance_clip", "max_speed", "max_yaw_rate",
+                   "obs_obstacles")
+#: env arguments of the scene that the evaluation decides (not pinned by a driver): the moving obstacles, the
+#: episode length, the planner; and the training-only episode settings
+SCENE_KEYS = ("dynamic_obstacles", "time_limit", "planner", "terminate_on_collision", "reward_weights", "render_mode",
+              "render_cell_px")
+#: env arguments that ``env_overrides`` may not set: the training maps, tasks and observation come from TrainConfig
+TRAIN_OWNED_KEYS = ("map", "start", "goal", "scenarios", "scenario_order", "waypoints", "raw_waypoints", "planner",
+                    "obs_mode", "time_limit", "terminate_on_collision", "reward_weights", "render_mode")
+#: per-algorithm defaults that differ from the dataclass's (the dataclass defaults are PPO's)
+ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
+    "ppo": {},
+    # SAC: one gradient step of 128 transitions per 4 env steps (4 envs, train_freq 1), 64x64 nets like PPO's;
+    # sized so the default budget finishes well inside 15 minutes of one core
+    "sac": {"timesteps": 200_000, "n_envs": 4, "batch_size": 128, "learning_rate": 3e-4, "eval_freq": 20_000},
+}
 
 
 @dataclass
 class TrainConfig:
-    """Everything that defines one PPO training run (saved beside the model as JSON)."""
+    """Everything that defines one training run (saved beside the model as JSON); :meth:`for_algo` applies
+    an algorithm's defaults (:data:`ALGO_DEFAULTS`)."""
 
+    algo: str = "ppo"  # "ppo" or "sac" (stable-baselines3)
     obs: str = "waypoints"  # "waypoints" (sees the A* waypoints) or "goal" (goal + rays only)
     timesteps: int = 1_000_000
     seed: int = 0
@@ -49,12 +69,27 @@ class TrainConfig:
     eval_time_limit: float = 100.0  # s, the env's default: the same episodes the planners get
     torch_threads: int = 1
     env_overrides: dict[str, Any] = field(default_factory=dict)  # extra AGVGridEnv arguments (both train and eval)
+    # SAC only (batch_size, learning_rate, gamma, net_arch, n_envs are shared with PPO)
+    buffer_size: int = 200_000
+    learning_starts: int = 1_000
+    train_freq: int = 1  # env steps (per env) between updates
+    gradient_steps: int = 1
+    tau: float = 0.005
+    sac_ent_coef: str = "auto"  # "auto", "auto_0.1" or a number as text
+
+    @classmethod
+    def for_algo(cls, algo: str = "ppo", **kw: Any) -> TrainConfig:
+        """A config with ``algo``'s defaults (:data:`ALGO_DEFAULTS`), then ``kw``."""
+        check_choice("algo", algo, ALGOS)
+        return cls(**{"algo": algo, **ALGO_DEFAULTS[algo], **kw})
 
     def validate(self) -> TrainConfig:
         """Check every field by the project's rules (:mod:`agv_aco.validate`); raise ValueError naming the bad one."""
+        check_choice("algo", self.algo, ALGOS)
         check_choice("obs", self.obs, OBS_SETTINGS)
         for name, low in (("timesteps", 1), ("n_envs", 1), ("n_steps", 2), ("batch_size", 2), ("n_epochs", 1),
-                          ("eval_episodes", 1), ("eval_size", 2), ("torch_threads", 1)):
+                          ("eval_episodes", 1), ("eval_size", 2), ("torch_threads", 1), ("buffer_size", 1),
+                          ("learning_starts", 0), ("train_freq", 1), ("gradient_steps", 1)):
             check_int(name, getattr(self, name), low)
         check_int("seed", self.seed, 0, 2**31 - 1)
         check_int("eval_freq", self.eval_freq, 0)
@@ -69,11 +104,30 @@ class TrainConfig:
             check_real(name, getattr(self, name), 0.0, 1.0, low_open=True)
         check_real("ent_coef", self.ent_coef, 0.0)
         check_real("log_std_init", self.log_std_init)
-        if (self.n_steps * self.n_envs) % self.batch_size:
+        check_real("tau", self.tau, 0.0, 1.0, low_open=True)
+        ent = str(self.sac_ent_coef)
+        if not (ent == "auto" or ent.startswith("auto_") and _is_positive(ent[5:]) or _is_positive(ent)):
+            raise ValueError(f"option sac_ent_coef must be 'auto', 'auto_X' or a number > 0, got {self.sac_ent_coef!r}")
+        self.check_env_overrides()
+        if self.algo == "ppo" and (self.n_steps * self.n_envs) % self.batch_size:
             raise ValueError(f"batch_size ({self.batch_size}) must divide n_steps * n_envs ({self.n_steps * self.n_envs})")
         if not self.net_arch or any(int(u) < 1 for u in self.net_arch):
             raise ValueError(f"net_arch must be a non-empty list of positive layer sizes, got {self.net_arch!r}")
         return self
+
+    def check_env_overrides(self) -> None:
+        """``env_overrides`` are AGVGridEnv arguments by EnvConfig's rules, none of :data:`TRAIN_OWNED_KEYS`."""
+        if not isinstance(self.env_overrides, dict):
+            raise ValueError(f"env_overrides must be a dict of AGVGridEnv arguments, got {self.env_overrides!r}")
+        owned = sorted(set(self.env_overrides) & set(TRAIN_OWNED_KEYS))
+        if owned:
+            raise ValueError(f"env_overrides may not set {owned}: training maps, tasks, the planner (--obs), the "
+                             "observation mode and the episode settings come from the TrainConfig")
+        EnvConfig.from_kwargs(self.env_overrides)  # names and values by the env's own rules
+
+    def scene_kwargs(self) -> dict[str, Any]:
+        """The scene settings of ``env_overrides`` the evaluation decides (:data:`SCENE_KEYS`), e.g. the moving obstacles."""
+        return {k: v for k, v in self.env_overrides.items() if k in SCENE_KEYS}
 
     def env_kwargs(self, training: bool) -> dict[str, Any]:
         """AGVGridEnv arguments of this setting (training: the shorter time limit and collision termination)."""
@@ -88,9 +142,10 @@ class TrainConfig:
         return kw
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict."""
+        """JSON-ready dict (typed env arguments such as a DynamicSpec become plain dicts and lists)."""
         d = dataclasses.asdict(self)
         d["map_sizes"], d["net_arch"] = list(self.map_sizes), list(self.net_arch)
+        d["env_overrides"] = {k: _jsonable(v) for k, v in self.env_overrides.items()}
         return d
 
     @classmethod
@@ -106,3 +161,21 @@ class TrainConfig:
         if "net_arch" in d:
             d["net_arch"] = tuple(d["net_arch"])
         return cls(**d)
+
+
+def _is_positive(text: str) -> bool:
+    try:
+        return float(text) > 0
+    except ValueError:
+        return False
+
+
+def _jsonable(v: Any) -> Any:
+    """A typed env argument as JSON data: dataclasses as dicts (None fields dropped), tuples as lists."""
+    if dataclasses.is_dataclass(v) and not isinstance(v, type):
+        return {f.name: _jsonable(getattr(v, f.name)) for f in dataclasses.fields(v) if getattr(v, f.name) is not None}
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (tuple, list)):
+        return [_jsonable(x) for x in v]
+    return v

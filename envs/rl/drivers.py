@@ -1,9 +1,14 @@
-"""Trained policies as drivers: load a PPO model with its training config and drive the env with it.
+"""Trained policies as drivers: load a PPO or SAC model with its training config and drive the env with it.
 
-``load_driver(path)`` returns a :class:`PPODriver` (``needs_plan``, ``env_kwargs``, ``reset()``,
-``act(obs)``); :func:`register_driver_kinds` makes ``ppo:PATH[:key=value...]`` specs available to
-``agv-aco evaluate`` and :func:`envs.eval.rollout.rollout`. stable-baselines3 and torch are imported
-only when a model is loaded.
+``load_driver(path)`` returns a :class:`PolicyDriver` (``needs_plan``, ``env_kwargs``, ``reset()``,
+``act(obs)``); :func:`register_driver_kinds` makes ``ppo:PATH[:key=value...]`` and ``sac:PATH[...]``
+specs available to ``agv-aco evaluate`` and :func:`envs.eval.rollout.rollout` (the prefix must name
+the model's algorithm). stable-baselines3 and torch are imported only when a model is loaded.
+
+The driver pins the env arguments that fix the observation (:data:`envs.rl.config.OBS_LAYOUT_KEYS`,
+``obs_obstacles`` among them) and the other training ``env_overrides`` (the AGV's body and drive), over
+the sweep's; the scene (:data:`envs.rl.config.SCENE_KEYS`: moving obstacles, episode length, planner)
+is the evaluation's, so a model trained among 4 moving obstacles can be run in static scenes and back.
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ from agv_aco.validate import Bool, Int, Optional, Text, check_fields, option, pa
 from envs.config import default_config
 from envs.env import AGVGridEnv
 from envs.eval.drivers import register_driver_kind
-from envs.rl.config import OBS_LAYOUT_KEYS, TrainConfig
+from envs.rl.config import ALGOS, OBS_LAYOUT_KEYS, SCENE_KEYS, TrainConfig
 from envs.rl.wrappers import obs_scale
 
 
@@ -34,8 +39,14 @@ def log_path(model_path: str | Path) -> Path:
     return Path(model_path).with_suffix(".csv")
 
 
-class PPODriver:
-    """A trained PPO policy as a driver: ``needs_plan``, ``env_kwargs``, ``reset()``, ``act(obs)`` (deterministic)."""
+def best_path(model_path: str | Path) -> Path:
+    """The best checkpoint on the held-out evaluation, saved beside the last model: ``OUT.best.zip``."""
+    p = Path(model_path)
+    return p.with_name(f"{p.stem}.best{p.suffix}")
+
+
+class PolicyDriver:
+    """A trained PPO or SAC policy as a driver: ``needs_plan``, ``env_kwargs``, ``reset()``, ``act(obs)`` (deterministic)."""
 
     def __init__(self, model: Any, cfg: TrainConfig, scale: np.ndarray, name: str = "ppo"):
         self.model, self.cfg, self.scale, self.name = model, cfg, np.asarray(scale, np.float32), name
@@ -45,7 +56,7 @@ class PPODriver:
         # what fixes the observation layout (the evaluation decides the rest: episode length, planner, map)
         defaults = default_config()
         ek = {k: defaults[k] for k in OBS_LAYOUT_KEYS}
-        ek.update({k: v for k, v in cfg.env_overrides.items() if k not in ("planner", "time_limit")})
+        ek.update({k: v for k, v in cfg.env_overrides.items() if k not in SCENE_KEYS})
         ek["obs_mode"] = "flat"
         self.env_kwargs: dict[str, Any] = ek
 
@@ -64,12 +75,15 @@ class PPODriver:
     __call__ = act
 
 
+PPODriver = PolicyDriver  # the name before SAC joined
+
+
 _MODEL_CACHE: dict[tuple[str, float], tuple[Any, TrainConfig, np.ndarray]] = {}
 
 
 @dataclass(frozen=True)
 class PPODriverOptions:
-    """The options of a ``ppo:PATH[:key=value...]`` spec."""
+    """The options of a ``ppo:PATH[:key=value...]`` or ``sac:PATH[:key=value...]`` spec."""
 
     deterministic: bool = option(True, Bool(), "act with the policy's mean action")
     torch_threads: int = option(1, Int(1, 64), "torch threads (1 is fastest on 2 cores)")
@@ -81,18 +95,19 @@ class PPODriverOptions:
             parse_planner_spec(self.planner)
 
 
-def load_driver(path: str | Path, options: dict | None = None) -> PPODriver:
-    """Load a model saved by :func:`envs.rl.train.train` (its ``.zip`` and ``.json``) as a :class:`PPODriver`.
+def load_driver(path: str | Path, options: dict | None = None, algo: str | None = None) -> PolicyDriver:
+    """Load a model saved by :func:`envs.rl.train.train` (its ``.zip`` and ``.json``) as a :class:`PolicyDriver`.
 
+    ``algo`` (``"ppo"``/``"sac"``), when given, must be the model's (its JSON's ``config.algo``).
     ``options`` (:class:`PPODriverOptions`): ``deterministic`` (default True: the policy's mean action),
     ``torch_threads`` (default 1), ``planner`` (waypoints setting: the planner spec whose path it drives in
     a sweep, default ``astar``). Loaded models are cached per path and modification time (a sweep loads
     each model once per process).
     """
-    opts = replace_fields(PPODriverOptions(), dict(options or {}), what="the ppo driver")
+    opts = replace_fields(PPODriverOptions(), dict(options or {}), what=f"the {algo or 'ppo'} driver")
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"no PPO model at {path}")
+        raise FileNotFoundError(f"no {(algo or 'PPO').upper()} model at {path}")
     cpath = config_path(path)
     if not cpath.is_file():
         raise FileNotFoundError(f"no config {cpath} beside the model {path} (train() writes both)")
@@ -101,9 +116,7 @@ def load_driver(path: str | Path, options: dict | None = None) -> PPODriver:
         meta = json.loads(cpath.read_text())
         cfg = TrainConfig.from_dict(meta["config"])
         set_torch_threads(opts.torch_threads)
-        from stable_baselines3 import PPO
-
-        model = PPO.load(str(path), device="cpu")
+        model = algo_class(cfg.algo).load(str(path), device="cpu")
         scale = obs_scale(AGVGridEnv(**cfg.env_kwargs(training=False)))
         if model.observation_space.shape != scale.shape:
             raise ValueError(f"model {path} expects observations of shape {model.observation_space.shape}, "
@@ -112,7 +125,9 @@ def load_driver(path: str | Path, options: dict | None = None) -> PPODriver:
     else:
         set_torch_threads(opts.torch_threads)
     model, cfg, scale = _MODEL_CACHE[key]
-    driver = PPODriver(model, cfg, scale, name=f"ppo:{path}")
+    if algo is not None and algo != cfg.algo:
+        raise ValueError(f"model {path} is a {cfg.algo.upper()} model (its config); use {cfg.algo}:{path}, not {algo}:")
+    driver = PolicyDriver(model, cfg, scale, name=f"{cfg.algo}:{path}")
     driver.deterministic = opts.deterministic
     if opts.planner is not None:
         if not driver.needs_plan:
@@ -121,16 +136,35 @@ def load_driver(path: str | Path, options: dict | None = None) -> PPODriver:
     return driver
 
 
-def ppo_driver_factory(arg: str, options: dict[str, str]) -> PPODriver:
-    """The ``ppo:PATH[:key=value...]`` driver kind of the evaluation sweep; options as text, typed here."""
+def algo_class(algo: str) -> Any:
+    """The stable-baselines3 class of ``algo`` (``"ppo"`` or ``"sac"``)."""
+    if algo not in ALGOS:
+        raise ValueError(f"algo must be one of {', '.join(ALGOS)}, got {algo!r}")
+    import stable_baselines3
+
+    return getattr(stable_baselines3, algo.upper())
+
+
+def _factory(algo: str, arg: str, options: dict[str, str]) -> PolicyDriver:
     if not arg:
-        raise ValueError("a ppo spec needs a model path: ppo:PATH[.zip]")
-    return load_driver(arg, parse_fields(PPODriverOptions, options, what="the ppo driver"))
+        raise ValueError(f"a {algo} spec needs a model path: {algo}:PATH[.zip]")
+    return load_driver(arg, parse_fields(PPODriverOptions, options, what=f"the {algo} driver"), algo=algo)
+
+
+def ppo_driver_factory(arg: str, options: dict[str, str]) -> PolicyDriver:
+    """The ``ppo:PATH[:key=value...]`` driver kind of the evaluation sweep; options as text, typed here."""
+    return _factory("ppo", arg, options)
+
+
+def sac_driver_factory(arg: str, options: dict[str, str]) -> PolicyDriver:
+    """The ``sac:PATH[:key=value...]`` driver kind of the evaluation sweep; options as text, typed here."""
+    return _factory("sac", arg, options)
 
 
 def register_driver_kinds() -> None:
-    """Register the ``ppo`` driver kind with the evaluation (:func:`envs.eval.drivers.register_driver_kind`)."""
+    """Register the ``ppo`` and ``sac`` driver kinds with the evaluation (:func:`envs.eval.drivers.register_driver_kind`)."""
     register_driver_kind("ppo", ppo_driver_factory)
+    register_driver_kind("sac", sac_driver_factory)
 
 
 def set_torch_threads(n: int) -> None:

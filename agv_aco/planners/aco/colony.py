@@ -24,7 +24,9 @@ cells`` ant steps, the most the ants can walk) and memory (the per-ant path arra
 
 from __future__ import annotations
 
+import copy
 import time
+from collections import OrderedDict
 from dataclasses import asdict
 from typing import Any
 
@@ -37,6 +39,7 @@ from agv_aco.core.moves import move_matrix, neighbour_table
 from agv_aco.planners.aco.config import BASIC, AcoConfig
 from agv_aco.planners.aco.heuristics import GOAL_AWARE, heuristic_matrix
 from agv_aco.planners.aco.kernels import run_iteration, seed_rng
+from agv_aco.planners.aco.lattice import run_aco_lattice
 from agv_aco.planners.aco.pheromone import initial_pheromone
 from agv_aco.planners.result import PlanResult, make_result
 
@@ -96,9 +99,47 @@ def check_resources(config: AcoConfig, height: int, width: int) -> None:
                          "(or raise max_work)")
 
 
+#: how many (task, options) setups :func:`setup_tables` keeps per map (most recent first out last)
+SETUP_CACHE_SIZE = 8
+
+
+def setup_tables(grid: GridMap, d: np.ndarray, start: Cell, goal: Cell, c: AcoConfig) -> tuple[np.ndarray, np.ndarray, dict]:
+    """(eta^beta, initial tau clipped to the bounds, init stats) of a run, cached on the map per task and options.
+
+    The heuristic (eq. 2 or eq. 10) and the initial pheromone (eq. 6 with its sub-optimal path) depend
+    only on the map, the move rules, start, goal and a few options, not on the seed: repeated runs on
+    one task (seeds, benchmarks, Table 2) compute them once. The arrays are read-only; the run copies
+    tau. At most :data:`SETUP_CACHE_SIZE` setups are kept per map (the oldest is dropped).
+    """
+    key = (tuple(start), tuple(goal), bool(c.corner_cutting), c.dead_corners, c.heuristic, c.omega, c.lam, c.beta,
+           bool(c.init_pheromone), c.sigma, c.tau0, c.tau_min, c.tau_max)
+    cache: OrderedDict = grid.cached(("aco-setup",), OrderedDict)
+    if key in cache:
+        cache.move_to_end(key)
+        return cache[key]
+    eta = heuristic_matrix(grid, d, start, goal, c.heuristic, c.omega, c.lam)
+    etab = np.ascontiguousarray(eta ** c.beta) if c.beta != 1.0 else np.ascontiguousarray(eta)
+    if c.init_pheromone:
+        tau, info = initial_pheromone(grid, d, start, goal, c.sigma)
+    else:
+        tau = np.where(np.isfinite(d), c.tau0, 0.0)
+        info = {"init_mode": "uniform", "init_fallback": False}
+    if c.tau_min is not None:
+        tau = np.clip(tau, float(c.tau_min), float(c.tau_max))
+    tau = np.ascontiguousarray(tau, dtype=np.float64)
+    etab.setflags(write=False)
+    tau.setflags(write=False)
+    cache[key] = (etab, tau, info)
+    while len(cache) > SETUP_CACHE_SIZE:
+        cache.popitem(last=False)
+    return cache[key]
+
+
 def run_aco(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig = BASIC, seed: Any = None,
             name: str = "aco") -> PlanResult:
     """Run the ant colony under ``config``; the result carries per-iteration history and stats."""
+    if config.footprint is not None:  # the same colony on (cell, heading) states: agv_aco.planners.aco.lattice
+        return run_aco_lattice(grid, start, goal, config, seed, name)
     t0 = time.perf_counter()
     c = config
     check_resources(c, grid.height, grid.width)
@@ -119,20 +160,12 @@ def run_aco(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig = BASIC, s
         rules = "corner cutting" if c.corner_cutting else "the forbidden grid"
         return make_result(grid, name, [], stats,
                            reason=f"goal {tuple(goal)} is unreachable from start {tuple(start)} under {rules}")
-    eta = heuristic_matrix(grid, d, start, goal, c.heuristic, c.omega, c.lam)
-    etab = np.ascontiguousarray(eta ** c.beta) if c.beta != 1.0 else np.ascontiguousarray(eta)
-    if c.init_pheromone:
-        tau, info = initial_pheromone(grid, d, start, goal, c.sigma)
-        stats.update(info)
-    else:
-        tau = np.where(np.isfinite(d), c.tau0, 0.0)
-        stats.update(init_mode="uniform", init_fallback=False)
     bounded = c.tau_min is not None
     tmin = float(c.tau_min) if bounded else 0.0
     tmax = float(c.tau_max) if bounded else np.inf
-    if bounded:
-        tau = np.clip(tau, tmin, tmax)
-    tau = np.ascontiguousarray(tau, dtype=np.float64)
+    etab, tau0, info = setup_tables(grid, d, start, goal, c)
+    stats.update(copy.deepcopy(info))
+    tau = tau0.copy()
     alphas = alpha_schedule(c.iterations, c.alpha_max) if c.dynamic_alpha else np.full(c.iterations, float(c.alpha))
     greedy = c.heuristic in GOAL_AWARE
     n_it = c.iterations
@@ -151,6 +184,7 @@ def run_aco(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig = BASIC, s
         "alpha": alphas.copy(), "elapsed_s": np.zeros(n_it),
     }
     best_len, best_path = np.inf, None
+    ant_steps = 0
     seed_rng(kernel_seed)
     t_setup = time.perf_counter()
     for it in range(n_it):
@@ -158,6 +192,7 @@ def run_aco(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig = BASIC, s
             tau, etab, d, nb, s, e, c.ants, float(alphas[it]), greedy, float(c.rho), float(c.q), bounded, tmin, tmax,
             wcache, wstamp, it + 1, visit, it * c.ants, paths, dirs, plen, lengths, arrived, bool(c.backtrack))
         hist["backtracks"][it] = backs
+        ant_steps += int(plen.sum()) - c.ants + 2 * backs  # forward steps kept + each backtrack's step and its undo
         if arr > 0:
             hist["iteration_best"][it] = b_len
             hist["mean_length"][it] = sum_len / arr
@@ -175,7 +210,7 @@ def run_aco(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig = BASIC, s
         iterations_to_stable=stable,
         time_to_stable_s=float(hist["elapsed_s"][stable - 1]) if stable else float("nan"),
         stuck_total=int(hist["stuck"].sum()), backtracks_total=int(hist["backtracks"].sum()),
-        arrivals_total=int(hist["arrivals"].sum()),
+        arrivals_total=int(hist["arrivals"].sum()), ant_steps=ant_steps,
         ants=c.ants, iterations=n_it,
     )
     if best_path is None:

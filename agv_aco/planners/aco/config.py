@@ -14,6 +14,7 @@ from typing import Any
 
 from agv_aco.core.moves import DEAD_CORNER_MODES
 from agv_aco.planners.aco.heuristics import HEURISTICS
+from agv_aco.planners.astar import FOOTPRINT_DOC, FOOTPRINT_RULE, MARGIN_DOC, TURN_COST_DOC
 from agv_aco.validate import Bool, Choice, Int, Optional, Real, check_fields, option
 
 #: The evaporation rate chosen by ``scripts/sweep_rho.py`` (docs/algorithm.md).
@@ -51,6 +52,9 @@ class AcoConfig:
     backtrack: bool = option(False, Bool(), "a stuck ant steps back instead of dying (not in the paper)")
     max_work: float = option(DEFAULT_MAX_WORK, Real(1.0), "refuse a run above this many ant steps (ants x iterations x cells)")
     max_memory_mb: float = option(DEFAULT_MAX_MEMORY_MB, Real(1.0), "refuse a run whose estimated memory is above this (MB)")
+    footprint: tuple[float, float] | None = option(None, FOOTPRINT_RULE, FOOTPRINT_DOC)
+    margin: float = option(0.05, Real(0.0, 10.0), MARGIN_DOC)
+    turn_cost: float = option(0.0, Real(0.0, 1e6), TURN_COST_DOC)
 
     def __post_init__(self) -> None:
         check_fields(self)

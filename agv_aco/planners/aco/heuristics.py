@@ -14,6 +14,11 @@ function calculation"). Distances are Euclidean between cell centres in map unit
   straight-line length of going on via j) and floored by D_min, so the best candidate gets phi = 1,
   the worst D_min / (F_max - F_min + D_min) > 0, and no diagonal is zeroed:
   eta = (d_se / d_je) * (F_max - F_ij + D_min) / (F_max - F_min + D_min) / (omega d_ij + lambda d_je).
+* ``progress`` (made for ``aco-plus``, not in the paper): eta = exp(-(d_ij + h_j - h_i) / l), where h is the
+  octile distance to the goal and l the cell size: 1 for a step that keeps an octile-optimal course,
+  exp(-2 sqrt 2) at worst. Unlike eq. 10 its contrast between neighbours does not fade with the distance
+  to the goal, so it stays directive on 256x256 maps (eq. 10's 1/(omega d_ij + lambda d_je) differs by
+  under 1% between neighbours 300 cells away).
 
 Guard (a) (j = goal, d_je = 0) is not in the matrix: the planner steps onto the goal whenever it is an
 allowed move for the goal-aware forms (``goal``, ``literal``, ``repaired``); their goal entries are 1.
@@ -25,9 +30,9 @@ import numpy as np
 
 from agv_aco.core.grid import DIRECTION_OFFSETS, GridMap
 
-HEURISTICS: tuple[str, ...] = ("basic", "goal", "literal", "repaired")
+HEURISTICS: tuple[str, ...] = ("basic", "goal", "literal", "repaired", "progress")
 #: Heuristics that know the goal and so step onto it when it is an allowed move (guard (a)).
-GOAL_AWARE = frozenset({"goal", "literal", "repaired"})
+GOAL_AWARE = frozenset({"goal", "literal", "repaired", "progress"})
 
 
 def _geometry(grid: GridMap, goal: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
@@ -53,11 +58,29 @@ def heuristic_matrix(grid: GridMap, d: np.ndarray, start: tuple[int, int], goal:
         eta = 1.0 / d_ij
     elif kind == "goal":
         eta = 1.0 / d_je_safe
+    elif kind == "progress":
+        eta = _progress(grid, d_ij, goal)
     else:
         with np.errstate(invalid="ignore", divide="ignore"):
             eta = _eq10(grid, d, allowed, d_ij, d_je, d_je_safe, start, goal, kind, omega, lam)
     eta = np.where(at_goal, 1.0, eta)
     return np.where(allowed, eta, 0.0)
+
+
+def _octile(dr: np.ndarray, dc: np.ndarray) -> np.ndarray:
+    """Octile distance (in cells) of the offsets ``dr``, ``dc``."""
+    a, b = np.abs(dr), np.abs(dc)
+    return np.maximum(a, b) + (np.sqrt(2.0) - 1.0) * np.minimum(a, b)
+
+
+def _progress(grid: GridMap, d_ij: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
+    """exp(-(d_ij + h_j - h_i) / l) with h the octile distance to the goal (see the module docstring)."""
+    w, l = grid.width, grid.cell_size
+    rows, cols = np.divmod(np.arange(grid.height * w), w)
+    h_i = _octile(rows - goal[0], cols - goal[1])[:, None]
+    h_j = _octile(rows[:, None] + DIRECTION_OFFSETS[None, :, 0] - goal[0],
+                  cols[:, None] + DIRECTION_OFFSETS[None, :, 1] - goal[1])
+    return np.exp(-np.maximum(d_ij / l + h_j - h_i, 0.0))
 
 
 def _eq10(grid, d, allowed, d_ij, d_je, d_je_safe, start, goal, kind, omega, lam) -> np.ndarray:

@@ -29,7 +29,8 @@ def run_iteration(tau, etab, d, nb, start, goal, ants, alpha, goal_greedy, rho, 
     edge; with ``goal_greedy`` an ant next to the goal steps onto it (guard (a) of eq. 10). When every
     candidate's weight is 0 (the literal eq. 10 can do that) the ant picks uniformly among them.
     The update is eqs. 3-5 (evaporation of every edge, Q/L_k on each arrived ant's edges), then
-    clipping to [tau_min, tau_max] when ``bounded`` (MAX-MIN).
+    clipping to [tau_min, tau_max] when ``bounded`` (MAX-MIN), fused into one pass over the edges
+    (bit-identical to the three passes).
     """
     w = np.empty(8)
     arrivals = 0
@@ -121,22 +122,43 @@ def run_iteration(tau, etab, d, nb, start, goal, ants, alpha, goal_greedy, rho, 
         else:
             lengths[a] = np.inf
             stuck += 1
-    # pheromone update: eqs. 3-5, then the MAX-MIN bounds
+    # pheromone update: eqs. 3-5, then the MAX-MIN bounds, in one pass over the edges. The cells an
+    # arrived ant deposits on are marked first (wstamp = -iter_id: the weight cache is per iteration,
+    # so this changes nothing the ants read); every other cell is evaporated and clipped at once, the
+    # marked ones evaporated, deposited on, then clipped: the same operations in the same order as
+    # evaporate-all, deposit, clip-all, so the numbers are bit-identical.
     keep = 1.0 - rho
     n = tau.shape[0]
+    if bounded:
+        for a in range(ants):
+            if arrived[a]:
+                for s in range(plen[a] - 1):
+                    wstamp[paths[a, s]] = -iter_id
     for i in range(n):
-        for k in range(8):
-            tau[i, k] *= keep
+        if bounded and wstamp[i] != -iter_id:
+            for k in range(8):
+                v = tau[i, k] * keep
+                if v < tau_min:
+                    v = tau_min
+                elif v > tau_max:
+                    v = tau_max
+                tau[i, k] = v
+        else:
+            for k in range(8):
+                tau[i, k] *= keep
     for a in range(ants):
         if arrived[a]:
             dep = q / lengths[a]
             for s in range(plen[a] - 1):
                 tau[paths[a, s], dirs[a, s]] += dep
     if bounded:
-        for i in range(n):
-            for k in range(8):
-                if tau[i, k] < tau_min:
-                    tau[i, k] = tau_min
-                elif tau[i, k] > tau_max:
-                    tau[i, k] = tau_max
+        for a in range(ants):
+            if arrived[a]:
+                for s in range(plen[a] - 1):
+                    i = paths[a, s]
+                    for k in range(8):
+                        if tau[i, k] < tau_min:
+                            tau[i, k] = tau_min
+                        elif tau[i, k] > tau_max:
+                            tau[i, k] = tau_max
     return arrivals, stuck, best_ant, best_len, sum_len, backtracks

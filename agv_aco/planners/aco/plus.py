@@ -1,0 +1,433 @@
+"""``aco-plus``: the project's own extension of the improved ACO for large and maze-like maps (not the paper's).
+
+Every component is a field of :class:`PlusConfig` (a subclass of
+:class:`~agv_aco.planners.aco.config.AcoConfig`, so every ACO option keeps its meaning and rule) and
+can be switched off; :data:`PLUS_ABLATION` names the variants with one component off. The
+components, all on by default:
+
+1. ``heuristic="progress"``: eta = exp(-(d_ij + h_j - h_i) / l) with the octile distance h to the goal
+   (:mod:`agv_aco.planners.aco.heuristics`); eq. 10's contrast fades with the distance to the goal.
+2. ``backtrack=True``: a stuck ant steps back instead of dying (maze-like maps).
+3. ``local_search=3`` (corridor radius, 0 = off): the iteration-best ant's path is re-optimised by
+   Dijkstra inside the cells within 3 of it, repeated up to ``ls_rounds`` times
+   (:mod:`agv_aco.planners.aco.local_search`). Only the improved path is deposited; the ants choose
+   the corridor, the search straightens it.
+4. ``deposit="schedule"``: MAX-MIN style, one path deposits per iteration: the iteration-best one,
+   and every ``gb_every``-th (2nd) iteration the global best (``"iteration-best"``, ``"global-best"``: always
+   that one). The deposit is ``rho * tau_max * L_gb / L`` so the best path's pheromone tends to
+   ``tau_max`` whatever the map's scale (eq. 4's Q / L is 0.25 at L = 400, under the paper's tau_min = 5).
+5. ``restart_after=15`` (0 = off): when the global best has not improved for that many iterations, every
+   edge is reset to ``tau_max`` (MMAS's restart on stagnation).
+
+Speed: pheromone evaporates lazily (a per-cell stamp; an edge is brought up to date, ``(1 - rho)^dt``
+then ``tau_min``, when an ant reads it or a deposit writes it), so an iteration costs the ants' steps,
+not a pass over every edge; only two path buffers are kept (the current ant's and the
+iteration-best). Lazy evaporation is exact in arithmetic but not bit-for-bit the eager loop of
+``aco-basic``/``aco-improved`` (``keep**dt`` vs ``dt`` products), which is why only ``aco-plus`` uses it.
+The weight cache the roulette reads (tau^alpha * eta^beta per edge, recomputed per iteration) is
+float32, the visit stamps int32; tau and eta^beta stay float64 (deposits accumulate in tau). At
+256x256 this measured no clear gain on a loaded machine (70-90 ns per ant step either way).
+
+Pheromone starts at ``tau_max`` everywhere (MMAS); ``init_pheromone=True`` instead scales eq. 6 into
+``[tau_min, tau_max]``. The same seed gives the same result; every path is checked against its move matrix.
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+import numba
+import numpy as np
+
+from agv_aco.core.connectivity import reachable
+from agv_aco.core.grid import SQRT2, Cell, GridMap
+from agv_aco.core.metrics import path_problems
+from agv_aco.core.moves import move_matrix, neighbour_table
+from agv_aco.planners.aco.colony import alpha_schedule, check_resources, stable_iteration
+from agv_aco.planners.aco.config import IMPROVED, AcoConfig
+from agv_aco.planners.aco.heuristics import GOAL_AWARE, heuristic_matrix
+from agv_aco.planners.aco.kernels import seed_rng
+from agv_aco.planners.aco.local_search import improve_path
+from agv_aco.planners.aco.pheromone import initial_pheromone
+from agv_aco.planners.result import PlanResult, make_result
+from agv_aco.validate import Choice, Int, option
+
+DEPOSITS: tuple[str, ...] = ("schedule", "iteration-best", "global-best")
+
+
+@dataclass(frozen=True)
+class PlusConfig(AcoConfig):
+    """The options of ``aco-plus``: every :class:`AcoConfig` field plus its own components."""
+
+    local_search: int = option(3, Int(0, 64), "aco-plus: corridor radius of the local search (0: off)")
+    ls_rounds: int = option(8, Int(1, 1000), "aco-plus: at most this many corridor re-optimisations per path")
+    deposit: str = option("schedule", Choice(*DEPOSITS), "aco-plus: the depositing path: iteration-best, global-best or schedule")
+    gb_every: int = option(2, Int(1, 100_000), "aco-plus: with deposit=schedule the global best deposits every N iterations")
+    restart_after: int = option(15, Int(0, 100_000), "aco-plus: reset tau after N iterations without improvement (0: off)")
+
+
+#: ``aco-plus``'s defaults: the improved ACO's move rules (forbidden grid, dead corners), its M and NC_max,
+#: with its own heuristic, backtracking, local search, deposit schedule, MAX-MIN bounds in [0.05, 1] and restarts.
+PLUS = PlusConfig(**{**{f.name: getattr(IMPROVED, f.name) for f in fields(IMPROVED)}, "heuristic": "progress", "backtrack": True,
+                     "init_pheromone": False, "dynamic_alpha": False, "tau_min": 0.05, "tau_max": 1.0, "beta": 2.0})
+
+#: Ablation of ``aco-plus``: each component off (variant name -> the fields it changes).
+PLUS_ABLATION: dict[str, dict[str, Any]] = {
+    "aco-plus": {},
+    "-progress (eq. 10 repaired)": {"heuristic": "repaired"},
+    "-backtrack": {"backtrack": False},
+    "-local search": {"local_search": 0},
+    "-schedule (iteration-best)": {"deposit": "iteration-best"},
+    "-restarts": {"restart_after": 0},
+}
+
+
+@numba.njit(cache=True)
+def _refresh(tau, tstamp, cell, upto, powk, tmin):
+    """Bring the 8 edges of ``cell`` up to date after the evaporation of iteration ``upto``."""
+    dt = upto - tstamp[cell]
+    if dt > 0:
+        f = powk[dt]
+        for k in range(8):
+            v = tau[cell, k] * f
+            tau[cell, k] = v if v > tmin else tmin
+        tstamp[cell] = upto
+
+
+@numba.njit(cache=True)
+def plus_ants(tau, tstamp, powk, it, tmin, etab, allow, steplen, nb, start, goal, ants, alpha, goal_greedy, backtrack,
+              wcache, wstamp, visit, visit_base, cur_path, cur_dirs, best_path, best_dirs):
+    """Let ``ants`` ants walk (roulette over tau^alpha * eta^beta, tabu list, lazy evaporation); keep the best.
+
+    Iteration ``it`` (1-based) reads tau as of the end of iteration ``it - 1``. ``allow`` is one byte
+    per cell (bit k: direction k allowed), ``steplen`` the length of a step per direction and ``nb``
+    int32: the walk touches 9 bytes of move tables per cell instead of the 128 of D and the int64
+    neighbour table, which is what keeps an ant step near a bare roulette loop on 256x256 maps. Returns
+    ``(arrivals, stuck, best_length, best_cells, sum_length, backtracks, steps)``.
+    """
+    arrivals = 0
+    stuck = 0
+    best_len = np.inf
+    best_m = 0
+    sum_len = 0.0
+    backtracks = 0
+    total_steps = 0
+    for a in range(ants):
+        mark = visit_base + a + 1
+        cur = start
+        visit[cur] = mark
+        cur_path[0] = cur
+        steps = 1
+        length = 0.0
+        ok = False
+        while True:
+            if cur == goal:
+                ok = True
+                break
+            total_steps += 1
+            if wstamp[cur] != it:
+                _refresh(tau, tstamp, cur, it - 1, powk, tmin)
+                bits = allow[cur]
+                for k in range(8):
+                    if (bits >> k) & 1:
+                        if alpha == 1.0:
+                            wcache[cur, k] = tau[cur, k] * etab[cur, k]
+                        else:
+                            wcache[cur, k] = tau[cur, k] ** alpha * etab[cur, k]
+                    else:
+                        wcache[cur, k] = 0.0
+                wstamp[cur] = it
+            total = 0.0
+            count = 0
+            nxt = -1
+            bits = allow[cur]
+            cand = 0  # bit k: direction k is a candidate (allowed, not in the tabu list)
+            for k in range(8):
+                if not (bits >> k) & 1:
+                    continue
+                j = nb[cur, k]
+                if visit[j] == mark:
+                    continue
+                if goal_greedy and j == goal:
+                    nxt = k
+                    break
+                cand |= 1 << k
+                total += wcache[cur, k]
+                count += 1
+            if nxt < 0:
+                if count == 0:
+                    if backtrack and steps > 1:
+                        steps -= 1
+                        length -= steplen[cur_dirs[steps - 1]]
+                        cur = cur_path[steps - 1]
+                        backtracks += 1
+                        continue
+                    break
+                if total > 0.0:
+                    r = np.random.random() * total
+                    acc = 0.0
+                    for k in range(8):
+                        if (cand >> k) & 1:
+                            acc += wcache[cur, k]
+                            nxt = k
+                            if acc > r:
+                                break
+                else:
+                    pick = int(np.random.random() * count)
+                    for k in range(8):
+                        if (cand >> k) & 1:
+                            nxt = k
+                            if pick == 0:
+                                break
+                            pick -= 1
+            j = nb[cur, nxt]
+            cur_dirs[steps - 1] = nxt
+            length += steplen[nxt]
+            cur_path[steps] = j
+            steps += 1
+            visit[j] = mark
+            cur = j
+        if ok:
+            arrivals += 1
+            sum_len += length
+            if length < best_len:
+                best_len = length
+                best_m = steps
+                for t in range(steps):
+                    best_path[t] = cur_path[t]
+                for t in range(steps - 1):
+                    best_dirs[t] = cur_dirs[t]
+        else:
+            stuck += 1
+    return arrivals, stuck, best_len, best_m, sum_len, backtracks, total_steps
+
+
+@numba.njit(cache=True)
+def plus_deposit(tau, tstamp, powk, it, tmin, tmax, path, dirs, m, amount):
+    """The update of iteration ``it`` on one path's edges: evaporate (lazily), add ``amount``, cap at ``tmax``."""
+    for t in range(m - 1):
+        c = path[t]
+        _refresh(tau, tstamp, c, it, powk, tmin)
+        v = tau[c, dirs[t]] + amount
+        tau[c, dirs[t]] = v if v < tmax else tmax
+
+
+def _compact_moves(grid: GridMap, d: np.ndarray, nb: np.ndarray, c: PlusConfig, goal: int):
+    """(allowed-direction bits per cell as uint8, int32 neighbour table), cached on the map per move rules."""
+    def make():
+        bits = (np.isfinite(d) * (1 << np.arange(8))).sum(axis=1).astype(np.uint8)
+        nb32 = nb.astype(np.int32)
+        bits.setflags(write=False)
+        nb32.setflags(write=False)
+        return bits, nb32
+
+    return grid.cached(("aco-plus-moves", bool(c.corner_cutting), c.dead_corners, goal), make)
+
+
+def _setup(grid: GridMap, d: np.ndarray, start: Cell, goal: Cell, c: PlusConfig, tmin: float, tmax: float):
+    """(eta^beta, tau0, init stats) for ``c`` on this map and task (cached on the map per task and options)."""
+    key = ("aco-plus-setup", tuple(start), tuple(goal), bool(c.corner_cutting), c.dead_corners, c.heuristic,
+           c.omega, c.lam, c.beta, bool(c.init_pheromone), c.sigma, tmin, tmax)
+
+    def make():
+        eta = heuristic_matrix(grid, d, start, goal, c.heuristic, c.omega, c.lam)
+        etab = np.ascontiguousarray(eta ** c.beta) if c.beta != 1.0 else np.ascontiguousarray(eta)
+        allowed = np.isfinite(d)
+        if c.init_pheromone:
+            t6, info = initial_pheromone(grid, d, start, goal, c.sigma)
+            top = float(t6.max()) if t6.size else 1.0
+            tau0 = np.where(allowed, np.clip(t6 / top * tmax, tmin, tmax), 0.0) if top > 0 else np.where(allowed, tmax, 0.0)
+        else:
+            tau0 = np.where(allowed, tmax, 0.0)
+            info = {"init_mode": "uniform", "init_fallback": False}
+        etab.setflags(write=False)
+        tau0.setflags(write=False)
+        return etab, tau0, info
+
+    return grid.cached(key, make)
+
+
+def run_aco_plus(grid: GridMap, start: Cell, goal: Cell, config: PlusConfig = PLUS, seed: Any = None,
+                 name: str = "aco-plus") -> PlanResult:
+    """Run ``aco-plus`` under ``config`` (see the module docstring); history and stats as :func:`run_aco`."""
+    t0 = time.perf_counter()
+    c = config
+    check_resources(c, grid.height, grid.width)
+    rng = np.random.default_rng(seed)
+    kernel_seed = int(rng.integers(0, 2**31 - 1))
+    s, e = grid.index(start), grid.index(goal)
+    d = move_matrix(grid, bool(c.corner_cutting), c.dead_corners, e)
+    nb = neighbour_table(grid)
+    n = grid.n_cells
+    stats: dict[str, Any] = {
+        "corner_cutting": bool(c.corner_cutting), "dead_corners": c.dead_corners, "heuristic": c.heuristic,
+        "seed": seed if seed is None or isinstance(seed, (int, np.integer)) else str(seed), "rng_seed": kernel_seed,
+        "config": asdict(c),
+    }
+    if not reachable(d, nb, s, e):
+        stats.update(time_s=time.perf_counter() - t0, run_time_s=time.perf_counter() - t0, iterations_to_stable=0,
+                     time_to_stable_s=float("nan"), stuck_total=0, init_fallback=False)
+        rules = "corner cutting" if c.corner_cutting else "the forbidden grid"
+        return make_result(grid, name, [], stats,
+                           reason=f"goal {tuple(goal)} is unreachable from start {tuple(start)} under {rules}")
+    bounded = c.tau_min is not None
+    tmin = float(c.tau_min) if bounded else 0.0
+    tmax = float(c.tau_max) if bounded else 1.0
+    cap = float(c.tau_max) if bounded else np.inf
+    etab, tau0, info = _setup(grid, d, start, goal, c, tmin, tmax)
+    stats.update(copy.deepcopy(info))
+    allow, nb32 = _compact_moves(grid, d, nb, c, e)
+    steplen = np.array([grid.cell_size * (SQRT2 if k % 2 == 0 else 1.0) for k in range(8)])
+    tau = tau0.copy()
+    n_it = c.iterations
+    powk = (1.0 - float(c.rho)) ** np.arange(n_it + 2, dtype=np.float64)
+    tstamp = np.zeros(n, dtype=np.int32)
+    alphas = alpha_schedule(n_it, c.alpha_max) if c.dynamic_alpha else np.full(n_it, float(c.alpha))
+    greedy = c.heuristic in GOAL_AWARE
+    wcache = np.zeros((n, 8), dtype=np.float32)  # float32: half the bytes per step; only the roulette reads it
+    wstamp = np.zeros(n, dtype=np.int32)
+    visit = np.zeros(n, dtype=np.int32 if n_it * c.ants < 2**31 - 1 else np.int64)
+    cur_path = np.zeros(n, dtype=np.int32)
+    cur_dirs = np.zeros(n, dtype=np.int8)
+    ib_path = np.zeros(n, dtype=np.int32)
+    ib_dirs = np.zeros(n, dtype=np.int8)
+    ls_path = np.zeros(n, dtype=np.int64)
+    ls_dirs = np.zeros(n, dtype=np.int8)
+    mark = np.zeros(n, dtype=np.int64)
+    dist = np.zeros(n)
+    prev = np.zeros(n, dtype=np.int64)
+    mark_base = 1
+    hist = {
+        "best_so_far": np.full(n_it, np.inf), "iteration_best": np.full(n_it, np.inf),
+        "mean_length": np.full(n_it, np.nan), "arrivals": np.zeros(n_it, dtype=np.int64),
+        "stuck": np.zeros(n_it, dtype=np.int64), "backtracks": np.zeros(n_it, dtype=np.int64),
+        "alpha": alphas.copy(), "elapsed_s": np.zeros(n_it), "ant_best": np.full(n_it, np.inf),
+        "restarts": np.zeros(n_it, dtype=np.int64),
+    }
+    best_len, best_path, best_dirs = np.inf, None, None
+    since, restarts, ls_gain, ant_steps, ls_time = 0, 0, 0.0, 0, 0.0
+    seed_rng(kernel_seed)
+    t_setup = time.perf_counter()
+    for it in range(n_it):
+        arr, stuck, b_len, b_m, sum_len, backs, steps = plus_ants(
+            tau, tstamp, powk, it + 1, tmin, etab, allow, steplen, nb32, s, e, c.ants, float(alphas[it]), greedy,
+            bool(c.backtrack), wcache, wstamp, visit, it * c.ants, cur_path, cur_dirs, ib_path, ib_dirs)
+        ant_steps += steps
+        hist["arrivals"][it], hist["stuck"][it], hist["backtracks"][it] = arr, stuck, backs
+        improved = False
+        if arr > 0:
+            hist["ant_best"][it] = b_len
+            hist["mean_length"][it] = sum_len / arr
+            it_path, it_dirs, it_len, it_m = ib_path, ib_dirs, b_len, b_m
+            if c.local_search > 0:
+                tl = time.perf_counter()
+                it_len, it_m, _, mark_base = improve_path(d, nb, grid.width, ib_path, b_m, b_len, c.local_search,
+                                                          c.ls_rounds, mark, mark_base, dist, prev, ls_path, ls_dirs)
+                ls_time += time.perf_counter() - tl
+                ls_gain += b_len - it_len
+                it_path, it_dirs = ls_path, ls_dirs
+            hist["iteration_best"][it] = it_len
+            if it_len < best_len - 1e-9:
+                best_len, improved = it_len, True
+                best_path, best_dirs = it_path[:it_m].astype(np.int64), it_dirs[: it_m - 1].copy()
+            use_gb = c.deposit == "global-best" or (c.deposit == "schedule" and (it + 1) % c.gb_every == 0)
+            if use_gb:
+                dep_path, dep_dirs, dep_len, dep_m = best_path, best_dirs, best_len, len(best_path)
+            else:
+                dep_path, dep_dirs, dep_len, dep_m = it_path[:it_m].astype(np.int64), it_dirs, it_len, it_m
+            plus_deposit(tau, tstamp, powk, it + 1, tmin, cap, dep_path, dep_dirs, dep_m,
+                         float(c.rho) * tmax * best_len / dep_len)
+        since = 0 if improved else since + 1
+        if c.restart_after and since >= c.restart_after and it + 1 < n_it:
+            tau[:] = tau0
+            tstamp[:] = it + 1
+            since = 0
+            restarts += 1
+            hist["restarts"][it] = 1
+        hist["best_so_far"][it] = best_len
+        hist["elapsed_s"][it] = time.perf_counter() - t0
+    t_end = time.perf_counter()
+    stable = stable_iteration(hist["best_so_far"])
+    stats.update(
+        time_s=t_end - t0, run_time_s=t_end - t0, setup_time_s=t_setup - t0, local_search_time_s=ls_time,
+        iterations_to_stable=stable,
+        time_to_stable_s=float(hist["elapsed_s"][stable - 1]) if stable else float("nan"),
+        stuck_total=int(hist["stuck"].sum()), backtracks_total=int(hist["backtracks"].sum()),
+        arrivals_total=int(hist["arrivals"].sum()), ant_steps=int(ant_steps), restarts=restarts,
+        local_search_gain=float(ls_gain), ants=c.ants, iterations=n_it,
+    )
+    if best_path is None:
+        return make_result(grid, name, [], stats, history=hist,
+                           reason=f"no ant reached the goal in {n_it} iterations of {c.ants} ants "
+                                  f"({stats['stuck_total']} got stuck)")
+    cells = [grid.cell(int(i)) for i in best_path]
+    problems = path_problems(grid, cells, bool(c.corner_cutting), moves=d)
+    if problems:  # a bug, never expected: the kernels and the local search only take allowed moves
+        raise RuntimeError(f"aco-plus produced an invalid path: {problems[0]}")
+    return make_result(grid, name, cells, stats, history=hist)
+
+
+def greedy_local_search(grid: GridMap, start: Cell, goal: Cell, config: PlusConfig = PLUS) -> tuple[float, float]:
+    """The local search alone, without ants: (greedy length, length after the local search).
+
+    The greedy path follows the largest eta^beta (ties: the lowest direction), stepping back from dead
+    ends like a backtracking ant, then :func:`improve_path` runs with ``config``'s radius and rounds.
+    ``(inf, inf)`` when the greedy walk finds no path. This is the baseline that shows the ants' share.
+    """
+    c = config
+    s, e = grid.index(start), grid.index(goal)
+    d = move_matrix(grid, bool(c.corner_cutting), c.dead_corners, e)
+    nb = neighbour_table(grid)
+    bounded = c.tau_min is not None
+    tmin, tmax = (float(c.tau_min), float(c.tau_max)) if bounded else (0.0, 1.0)
+    etab, _, _ = _setup(grid, d, start, goal, c, tmin, tmax)
+    length, m, path = _greedy(etab, d, nb, s, e)
+    if m == 0:
+        return np.inf, np.inf
+    n = grid.n_cells
+    if c.local_search == 0:
+        return length, length
+    out, odirs = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int8)
+    new_len, _, _, _ = improve_path(d, nb, grid.width, path, m, length, c.local_search, c.ls_rounds,
+                                    np.zeros(n, dtype=np.int64), 1, np.zeros(n), np.zeros(n, dtype=np.int64), out, odirs)
+    return float(length), float(new_len)
+
+
+@numba.njit(cache=True)
+def _greedy(etab, d, nb, start, goal):
+    n = d.shape[0]
+    seen = np.zeros(n, dtype=np.bool_)
+    path = np.zeros(n, dtype=np.int64)
+    dirs = np.zeros(n, dtype=np.int64)
+    path[0] = start
+    seen[start] = True
+    m = 1
+    length = 0.0
+    while m > 0:
+        cur = path[m - 1]
+        if cur == goal:
+            return length, m, path
+        nxt, bw = -1, -1.0
+        for k in range(8):
+            if d[cur, k] == np.inf or seen[nb[cur, k]]:
+                continue
+            if nb[cur, k] == goal:
+                nxt = k
+                break
+            if etab[cur, k] > bw:
+                bw, nxt = etab[cur, k], k
+        if nxt < 0:
+            m -= 1
+            if m > 0:
+                length -= d[path[m - 1], dirs[m - 1]]
+            continue
+        j = nb[cur, nxt]
+        seen[j] = True
+        dirs[m - 1] = nxt
+        length += d[cur, nxt]
+        path[m] = j
+        m += 1
+    return np.inf, 0, path

@@ -1,0 +1,239 @@
+"""Where a sweep's runs execute: in this process, a local process pool, or a Ray cluster.
+
+A backend takes the runs still to do (``(map_id, spec, seed)`` keys) and yields ``(ok, payload)`` per
+run as it finishes (a row dict, or an error text); it never writes a file. The single writer is
+:func:`envs.eval.sweep.run_sweep`, which holds the lock, checks the manifest, writes and flushes each
+row and draws the progress bar, so resume, the manifest and the lock work the same on every backend.
+Closing the iterator (Ctrl-C in the writer) cancels the runs not yet finished; the rows already
+yielded are in the CSV.
+
+* :class:`LocalBackend` (``--backend local``, the default): a small sweep (fewer than
+  :data:`SMALL_SWEEP` runs) or one worker runs in this process; otherwise a ``forkserver`` pool whose
+  server preloads :mod:`envs.eval.warm` (numpy, numba, pymunk, the env and the default planners'
+  kernels, loaded once and inherited by every worker), fed chunks of runs.
+* :class:`RayBackend` (``--backend ray [--address ADDR]``): one Ray task per run. ``ray.init()``
+  starts a local cluster (``workers`` CPUs) unless Ray is already initialised; ``address`` joins an
+  existing cluster (``ray start --head``). The map cases go to the object store once; each Ray worker
+  process sets itself up (imports, driver kinds, warm-up) on its first run of a sweep.
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+import multiprocessing as mp
+import os
+import traceback
+import uuid
+from collections.abc import Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from agv_aco.core.grid import GridMap
+from agv_aco.validate import check_choice, check_int
+from envs.eval.cases import MapCase
+from envs.eval.drivers import register_driver_kind
+from envs.eval.rollout import rollout
+from envs.eval.specs import parse_eval_spec
+
+Key = tuple[str, str, int]
+Outcome = tuple[bool, Any]
+
+#: a sweep of fewer runs than this runs in this process: a pool's start (about 1 s) costs more than it saves
+SMALL_SWEEP = 12
+#: the module the forkserver imports before forking any worker (heavy imports and the default kernels)
+PRELOAD = ["envs.eval.warm"]
+BACKENDS = ("local", "ray")
+
+_CASES: dict[str, MapCase] = {}
+_OPTS: dict[str, Any] = {}
+_SWEEP_TOKEN: list[str] = [""]
+
+
+def default_workers() -> int:
+    """The worker count when none is given: the CPUs this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def warm_up(specs: Sequence[str]) -> None:
+    """Load every planner's numba kernels (and the env's) on a 4x4 map, so no run's plan time includes compiling."""
+    g = GridMap(np.zeros((4, 4), dtype=bool))
+    for spec in specs:
+        try:
+            es = parse_eval_spec(spec)
+        except ValueError:
+            continue
+        if es.kind == "planner":
+            try:
+                rollout(g, (0, 0), (3, 3), es, 0, stuck_time_s=1.0, env_kwargs={"time_limit": 2.0})
+            except Exception:  # the real run reports it
+                pass
+
+
+def init_worker(cases: Sequence[MapCase], opts: dict[str, Any], kinds: dict, modules: Sequence[str],
+                warm: Sequence[str] = ()) -> None:
+    """Set up a worker (or this process) for a sweep: modules, driver kinds, the cases by id, options, warm-up."""
+    for m in modules:
+        importlib.import_module(m)
+    for prefix, factory in kinds.items():
+        register_driver_kind(prefix, factory)
+    _CASES.clear()
+    _CASES.update({c.map_id: c for c in cases})
+    _OPTS.clear()
+    _OPTS.update(opts)
+    warm_up(warm)
+
+
+def run_one(map_id: str, spec: str, seed: int) -> Outcome:
+    """One run in a set-up worker: (True, row) or (False, error text). The row carries its case's task columns."""
+    c = _CASES[map_id]
+    try:
+        rec = rollout(c.grid, c.start, c.goal, spec, seed, map_id=map_id, **_OPTS)
+        rec.task, rec.optimal_length = c.task, float(c.optimal_length)
+        return True, rec.to_row()
+    except Exception:  # reported by the writer, never written as a row
+        return False, f"{map_id} {spec} seed {seed}: {traceback.format_exc(limit=3)}"
+
+
+def run_chunk(keys: Sequence[Key]) -> list[Outcome]:
+    """A chunk of runs in a pool worker."""
+    return [run_one(*k) for k in keys]
+
+
+@dataclass
+class SweepJob:
+    """What every worker of one sweep needs: the cases of the runs, the rollout options, driver kinds, modules."""
+
+    cases: list[MapCase]
+    opts: dict[str, Any]
+    kinds: dict
+    modules: list[str]
+    warm: list[str]
+
+
+@dataclass
+class LocalBackend:
+    """This process, or a ``forkserver`` pool of ``workers`` processes fed chunks of runs (module docstring)."""
+
+    workers: int = 1
+    small_sweep: int = SMALL_SWEEP
+
+    name = "local"
+
+    def describe(self) -> str:
+        return f"{self.workers} worker(s)"
+
+    def chunk_size(self, n: int) -> int:
+        """Runs per chunk: about 8 chunks per worker, 1 to 8 runs each (the rows of a chunk arrive together)."""
+        return max(1, min(8, n // (8 * max(1, self.workers))))
+
+    def run(self, job: SweepJob, todo: Sequence[Key]) -> Iterator[Outcome]:
+        if self.workers <= 1 or len(todo) < max(2, self.small_sweep):
+            init_worker(job.cases, job.opts, job.kinds, job.modules, job.warm)
+            for key in todo:
+                yield run_one(*key)
+            return
+        method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
+        ctx = mp.get_context(method)
+        if method == "forkserver":
+            ctx.set_forkserver_preload(PRELOAD)  # takes effect when the server starts (once per process)
+        size = self.chunk_size(len(todo))
+        chunks = [list(todo[i: i + size]) for i in range(0, len(todo), size)]
+        with ProcessPoolExecutor(max_workers=int(self.workers), mp_context=ctx, initializer=init_worker,
+                                 initargs=(job.cases, job.opts, job.kinds, job.modules, job.warm)) as ex:
+            pending: set = set()
+            try:
+                for chunk in chunks:  # a bounded queue, so an interrupt loses little queued work
+                    pending.add(ex.submit(run_chunk, chunk))
+                    if len(pending) >= 2 * int(self.workers):
+                        finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                        for f in finished:
+                            yield from f.result()
+                while pending:
+                    finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                    for f in finished:
+                        yield from f.result()
+            finally:
+                for f in pending:
+                    f.cancel()
+
+
+def _ray_run(token: str, job_box: list, key: Key) -> Outcome:
+    """One Ray task: set this Ray worker up on its first run of the sweep ``token``, then run ``key``."""
+    if _SWEEP_TOKEN[0] != token:
+        import ray
+
+        job: SweepJob = ray.get(job_box[0])
+        init_worker(job.cases, job.opts, job.kinds, job.modules, job.warm)
+        _SWEEP_TOKEN[0] = token
+    return run_one(*key)
+
+
+@dataclass
+class RayBackend:
+    """One Ray task per run on a local Ray (started here with ``workers`` CPUs) or on the cluster at ``address``."""
+
+    workers: int = 1
+    address: str | None = None
+
+    name = "ray"
+
+    def describe(self) -> str:
+        where = f"the Ray cluster at {self.address}" if self.address else "a local Ray"
+        return f"{where} ({self.workers} CPU(s) asked)" if not self.address else where
+
+    def run(self, job: SweepJob, todo: Sequence[Key]) -> Iterator[Outcome]:
+        try:
+            import ray
+        except ImportError:
+            raise ValueError("--backend ray: Ray is not installed; pip install -e '.[ray]' (or pip install ray)") from None
+        started = False
+        if not ray.is_initialized():
+            kw: dict[str, Any] = {"address": self.address} if self.address else {"num_cpus": int(self.workers),
+                                                                                 "include_dashboard": False}
+            try:
+                ray.init(log_to_driver=False, logging_level=logging.WARNING, **kw)
+            except (ConnectionError, RuntimeError, ValueError) as exc:
+                raise ValueError(f"--backend ray: cannot start or join Ray ({exc})") from None
+            started = True
+        try:
+            cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
+            remote = ray.remote(num_cpus=1, max_retries=0)(_ray_run)
+            box = [ray.put(job)]  # in a list, so tasks get the reference and fetch the job only on their first run
+            token = uuid.uuid4().hex
+            it = iter(todo)
+            pending: list = []
+            try:
+                for key in it:  # at most 2 runs per CPU in flight: an interrupt cancels little
+                    pending.append(remote.remote(token, box, key))
+                    if len(pending) >= 2 * cpus:
+                        done, pending = ray.wait(pending, num_returns=1)
+                        for ref in done:
+                            yield ray.get(ref)
+                while pending:
+                    done, pending = ray.wait(pending, num_returns=1)
+                    for ref in done:
+                        yield ray.get(ref)
+            finally:
+                for ref in pending:
+                    ray.cancel(ref, force=True)
+        finally:
+            if started:
+                ray.shutdown()
+
+
+def make_backend(name: str = "local", workers: int = 1, address: str | None = None) -> LocalBackend | RayBackend:
+    """The backend named ``local`` or ``ray`` (``address`` only with ray)."""
+    name = check_choice("--backend", name, BACKENDS)
+    workers = check_int("--workers", workers, 1)
+    if address is not None and name != "ray":
+        raise ValueError("--address joins a Ray cluster: give it with --backend ray")
+    if name == "ray":
+        return RayBackend(int(workers), address)
+    return LocalBackend(int(workers))
