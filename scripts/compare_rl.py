@@ -1,4 +1,4 @@
-"""Compare trained PPO baselines with pure pursuit on planned paths, on held-out random maps; plot learning curves.
+"""Compare trained PPO/SAC baselines with pure pursuit on planned paths, on held-out random maps; plot learning curves.
 
     python scripts/compare_rl.py                       # the default models in models/
     python scripts/compare_rl.py --maps 20 --models a.zip b.zip --out /tmp/cmp.csv
@@ -6,7 +6,7 @@
 Runs the evaluation sweep (:func:`envs.eval.sweep.run_sweep`, the same rows as ``agv-aco evaluate``) over
 ``--maps`` random ``--size`` maps of density ``--density`` with seeds from ``envs.rl.config.TEST_SEED_BASE``
 (never used in training or in the periodic evaluation), corner to corner, for the planners
-(``--planners``, driven by pure pursuit) and ``ppo:MODEL`` for every model. Writes the CSV of runs
+(``--planners``, driven by pure pursuit) and ``ppo:MODEL`` (or ``sac:MODEL``) for every model. Writes the CSV of runs
 (``--out``; reruns resume), a Markdown summary beside it (``.md``), the learning-curve figure
 (``--figure``) from the models' ``.csv`` logs and a figure of the trajectories on one map (``--trajectories``).
 """
@@ -42,6 +42,11 @@ COLUMNS = [
     ("collision_rate", "collision rate"), ("collisions", "collisions / run"), ("time_to_goal_s", "time to goal s (ok)"),
     ("min_clearance", "min clearance m"), ("mean_clearance", "mean clearance m"), ("stuck_rate", "stuck"),
 ]
+
+
+def _algo(model: Path) -> str:
+    """The driver-kind prefix of a model: its config's algo (``ppo`` for configs that predate SAC)."""
+    return json.loads(config_path(model).read_text())["config"].get("algo", "ppo")
 
 
 def _float(v: str) -> float:
@@ -123,11 +128,11 @@ def main(argv: list[str] | None = None) -> int:
         if not m.is_file():
             raise SystemExit(f"compare_rl: no model {m}; train it with scripts/train_ppo.py")
     plot_learning_curves(args.models, args.figure)
-    traj_specs = ["astar"] + [f"ppo:{os.path.relpath(m)}" for m in args.models[:2]]  # the first two models
+    traj_specs = ["astar"] + [f"{_algo(m)}:{os.path.relpath(m)}" for m in args.models[:2]]  # the first two models
     plot_trajectories(args.trajectory_map, traj_specs, args.trajectories, args.size, args.density)
     cases = generated_cases(args.maps, size=args.size, density=args.density, seed=TEST_SEED_BASE)
-    specs = [s for s in args.planners.split(",") if s] + [f"ppo:{os.path.relpath(m)}" for m in args.models]
-    specs += [f"ppo:{os.path.relpath(m)}:planner={p}" for m in args.models for p in args.ppo_planners.split(",") if p
+    specs = [s for s in args.planners.split(",") if s] + [f"{_algo(m)}:{os.path.relpath(m)}" for m in args.models]
+    specs += [f"{_algo(m)}:{os.path.relpath(m)}:planner={p}" for m in args.models for p in args.ppo_planners.split(",") if p
               and json.loads(config_path(m).read_text())["config"]["obs"] == "waypoints"]
     args.out.parent.mkdir(parents=True, exist_ok=True)
     res = run_sweep(cases, specs, [0], args.out, workers=args.workers, overwrite=args.overwrite, progress=True)

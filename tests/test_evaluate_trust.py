@@ -129,7 +129,7 @@ def test_workers_above_the_cpu_count_warn_and_cap(tmp_path, capsys, monkeypatch)
     monkeypatch.setattr(os, "cpu_count", lambda: 1)
     rc, out, err = _run(capsys, BASE + ["--workers", "3", "--out", str(tmp_path / "runs.csv")])
     assert rc == 0
-    assert "warning: --workers 3 is more than the 1 CPU" in err and "with 1 worker(s)" in out
+    assert "warning: --workers 3 is more than the 1 CPU" in err and "s wall in this process" in out
 
 
 def test_env_text_is_typed_into_the_manifest(tmp_path, capsys):

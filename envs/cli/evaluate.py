@@ -318,7 +318,7 @@ def run(args: argparse.Namespace) -> int:
     md = summary_markdown(rows, summary_columns(mine))
     fp = env_kwargs["footprint"]
     head = (f"{len(cases)} maps x {len(specs)} planners x {len(seeds)} seeds, footprint {fp[0]:g} x {fp[1]:g} m: "
-            f"{res.new} new runs, {res.skipped} already in {out}, {wall:.1f} s wall with {backend.describe()}. "
+            f"{res.new} new runs, {res.skipped} already in {out}, {wall:.1f} s wall {backend.describe()}. "
             "Values: mean or rate [95% CI]; collision and clearance figures over driven runs; (ok) = successful runs.")
     print(head)
     print(md)

@@ -49,12 +49,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "same weights on CPU. "
                     "Every argument and OUT are checked before training starts: OUT must end in .zip and not be a "
                     "folder, its folder is made if missing and must be writable, and an existing model (or its "
-                    ".json/.csv) is refused unless --overwrite (exit 2).",
+                    ".json/.csv/.best.zip/.best.json) is refused unless --overwrite (exit 2).",
     )
     p.add_argument("--algo", choices=ALGOS, default="ppo", help="the algorithm (default ppo)")
     p.add_argument("--timesteps", type=_positive_int, default=None,
                    help=f"environment steps (default: PPO {DEFAULT_TIMESTEPS:,}, SAC "
-                        f"{ALGO_DEFAULTS['sac']['timesteps']:,}; each about 7 min of one core, under 15 min on a "
+                        f"{ALGO_DEFAULTS['sac']['timesteps']:,}; each about 6-8 min of one core, under 15 min on a "
                         "2-core machine)")
     p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
                    help="an AGVGridEnv argument for training and evaluation, repeatable, typed by the env's rules "
@@ -62,7 +62,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         f"{', '.join(TRAIN_OWNED_KEYS)}")
     p.add_argument("--seed", type=_seed, default=0, help="seed of the policy, the envs and the training maps (default 0)")
     p.add_argument("--out", required=True, metavar="PATH.zip", help="where to save the model (.zip)")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing model at --out (and its .json/.csv)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing model at --out (and its .json/.csv/.best.zip/.best.json)")
     p.add_argument("--obs", choices=("waypoints", "goal"), default="waypoints",
                    help="what the agent sees (default waypoints)")
     p.add_argument("--n-envs", type=_positive_int, default=None, help="vectorised envs (default 8)")

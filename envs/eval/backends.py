@@ -125,16 +125,21 @@ class LocalBackend:
     small_sweep: int = SMALL_SWEEP
 
     name = "local"
+    #: set by :meth:`run`: the runs went through this process rather than a pool
+    in_process: bool = False
 
     def describe(self) -> str:
-        return f"{self.workers} worker(s)"
+        if self.in_process and self.workers > 1:
+            return f"in this process (a sweep under {self.small_sweep} runs does not start the {self.workers}-worker pool)"
+        return "in this process" if self.in_process else f"with {self.workers} worker processes"
 
     def chunk_size(self, n: int) -> int:
         """Runs per chunk: about 8 chunks per worker, 1 to 8 runs each (the rows of a chunk arrive together)."""
         return max(1, min(8, n // (8 * max(1, self.workers))))
 
     def run(self, job: SweepJob, todo: Sequence[Key]) -> Iterator[Outcome]:
-        if self.workers <= 1 or len(todo) < max(2, self.small_sweep):
+        self.in_process = self.workers <= 1 or len(todo) < max(2, self.small_sweep)
+        if self.in_process:
             init_worker(job.cases, job.opts, job.kinds, job.modules, job.warm)
             for key in todo:
                 yield run_one(*key)
@@ -185,7 +190,7 @@ class RayBackend:
     name = "ray"
 
     def describe(self) -> str:
-        where = f"the Ray cluster at {self.address}" if self.address else "a local Ray"
+        where = f"on the Ray cluster at {self.address}" if self.address else "on a local Ray"
         return f"{where} ({self.workers} CPU(s) asked)" if not self.address else where
 
     def run(self, job: SweepJob, todo: Sequence[Key]) -> Iterator[Outcome]:

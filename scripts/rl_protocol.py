@@ -1,0 +1,290 @@
+"""The RL protocol: train PPO and SAC over seeds in static and dynamic scenes, evaluate them with the planners on
+held-out maps, aggregate over seeds with rliable.
+
+    python scripts/rl_protocol.py train    --seeds 0 1 2 --ppo-timesteps 300000 --sac-timesteps 100000
+    python scripts/rl_protocol.py evaluate --maps 100
+    python scripts/rl_protocol.py analyse
+
+``train`` runs ``agv-aco train --algo ALGO --seed S --out DIR/ALGO_SCENE_sS.zip [--env dynamic_obstacles=N
+--env obs_obstacles=N]`` for every algorithm, scene and seed, ``--jobs`` at a time (one torch thread each),
+skipping models that exist (never overwriting), and records each command with its wall and CPU seconds in
+``DIR/protocol.json``. ``evaluate`` runs one ``agv-aco evaluate`` per scene over ``--maps`` held-out random
+maps (map seeds from ``envs.rl.config.TEST_SEED_BASE``, never used in training or validation): the planners
+(``--planners``) and every trained model's best checkpoint (``ALGO:DIR/ALGO_SCENE_sS.best.zip``) in the scene
+it was trained in, plus ``--extra-models`` in every scene; a rerun resumes the CSVs. ``analyse`` reads the CSVs
+and writes ``RESULTS/report.md`` (per-spec summaries, the rliable tables: IQM, mean, median, optimality gap,
+probability of improvement, with stratified-bootstrap 95% intervals over runs) and the figures (performance
+profiles; learning curves with bands over seeds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import re
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from envs.rl.config import TEST_SEED_BASE  # noqa: E402
+
+SCENES = ("static", "dynamic")
+_MODEL = re.compile(r"^(ppo|sac):(.*/)?(ppo|sac)_(static|dynamic)_s(\d+)(\.best)?\.zip$")
+
+
+def _model(out_dir: Path, algo: str, scene: str, seed: int) -> Path:
+    return out_dir / f"{algo}_{scene}_s{seed}.zip"
+
+
+def train_command(algo: str, scene: str, seed: int, out: Path, timesteps: int, dynamic: int,
+                  eval_freq: int | None = None) -> list[str]:
+    """The ``agv-aco train`` command of one protocol run."""
+    cmd = ["agv-aco", "train", "--algo", algo, "--seed", str(seed), "--timesteps", str(timesteps), "--out", _rel(out),
+           "--quiet"]
+    if eval_freq is not None:
+        cmd += ["--eval-freq", str(eval_freq)]
+    if scene == "dynamic":
+        cmd += ["--env", f"dynamic_obstacles={dynamic}", "--env", f"obs_obstacles={dynamic}"]
+    return cmd
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    """Train every (algo, scene, seed) not yet trained, ``--jobs`` at a time."""
+    args.out_dir.mkdir(parents=True, exist_ok=True)
+    jobs = []
+    for seed in args.seeds:
+        for scene in args.scenes:
+            for algo in args.algos:
+                out = _model(args.out_dir, algo, scene, seed)
+                steps = args.ppo_timesteps if algo == "ppo" else args.sac_timesteps
+                freq = args.ppo_eval_freq if algo == "ppo" else args.sac_eval_freq
+                if out.exists() or out.with_suffix(".json").exists():
+                    print(f"exists, skipped: {out}", flush=True)
+                    continue
+                jobs.append((algo, scene, seed, out, train_command(algo, scene, seed, out, steps, args.dynamic, freq)))
+    log = args.out_dir / "protocol.json"
+    record = json.loads(log.read_text()) if log.exists() else {"runs": []}
+
+    def run(job: tuple) -> dict:
+        algo, scene, seed, out, cmd = job
+        t0 = time.perf_counter()
+        log_file = out.with_suffix(".log")
+        with log_file.open("w") as fh:
+            proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT)
+            _, status, ru = os.wait4(proc.pid, 0)  # this child's own CPU time (imports and evaluations included)
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        if proc.returncode != 0:
+            return {"command": " ".join(cmd), "returncode": proc.returncode, "stderr": log_file.read_text()[-2000:]}
+        meta = json.loads(out.with_suffix(".json").read_text())
+        row = {"algo": algo, "scene": scene, "seed": seed, "model": str(out), "command": " ".join(cmd),
+               "timesteps": meta["timesteps"], "cpu_s": meta["cpu_s"], "wall_s": meta["wall_s"],
+               "process_wall_s": round(time.perf_counter() - t0, 1), "process_cpu_s": round(ru.ru_utime + ru.ru_stime, 1),
+               "eval_wall_s": meta["eval_wall_s"],
+               "best_eval": meta["best_eval"], "final_eval": meta["final_eval"]}
+        print(json.dumps({k: row[k] for k in ("model", "timesteps", "cpu_s", "wall_s", "process_cpu_s")}), flush=True)
+        return row
+
+    failed = 0
+    with ThreadPoolExecutor(args.jobs) as pool:
+        for row in pool.map(run, jobs):
+            if "returncode" in row:
+                failed += 1
+                print(f"FAILED: {row['command']}\n{row['stderr']}", file=sys.stderr)
+            else:
+                record["runs"].append(row)
+                log.write_text(json.dumps(record, indent=2) + "\n")
+    return 1 if failed else 0
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    """One ``agv-aco evaluate`` per scene: planners, the scene's best checkpoints, the extra models."""
+    args.results.mkdir(parents=True, exist_ok=True)
+    code = 0
+    for scene in args.scenes:
+        models = sorted(args.out_dir.glob(f"*_{scene}_s*.best.zip"))
+        specs = [s for s in args.planners.split(",") if s]
+        specs += [f"{m.name.split('_')[0]}:{_rel(m)}" for m in models]
+        specs += [f"{json.loads(Path(m).with_suffix('.json').read_text())['config'].get('algo', 'ppo')}:{_rel(m)}"
+                  for m in args.extra_models]
+        cmd = ["agv-aco", "evaluate", "--planners", ",".join(specs), "--maps", str(args.maps), "--size", str(args.size),
+               "--density", str(args.density), "--seed", str(TEST_SEED_BASE), "--workers", str(args.workers),
+               "--out", str(args.results / f"{scene}.csv"), "--summary", str(args.results / f"{scene}_summary.md"),
+               "--quiet"]
+        if scene == "dynamic":
+            cmd += ["--dynamic", str(args.dynamic)]
+        print(" ".join(cmd), flush=True)
+        t0 = time.perf_counter()
+        r = subprocess.run(cmd)
+        # the sweep's workers are not this process's children (forkserver), so their CPU is summed from the rows:
+        # each run's wall_time_s, measured in a one-threaded worker
+        with (args.results / f"{scene}.csv").open(newline="") as fh:
+            run_s = sum(float(row["wall_time_s"]) for row in csv.DictReader(fh) if row["wall_time_s"] not in ("", "nan"))
+        print(json.dumps({"scene": scene, "wall_s": round(time.perf_counter() - t0, 1), "sum_run_s": round(run_s, 1)}),
+              flush=True)
+        code = code or r.returncode
+    return code
+
+
+def _rel(p: Path) -> str:
+    """A path relative to the working directory when it is below it (shorter spec names in the CSV)."""
+    r = os.path.relpath(p)
+    return p.as_posix() if r.startswith("..") else Path(r).as_posix()
+
+
+def protocol_label(planner: str, seed: int | str) -> tuple[str, str]:
+    """An evaluate row's (algorithm, run): a protocol model ``ALGO_SCENE_sS`` is ``ALGO`` (trained in the scene it is
+    evaluated in), run ``S``; other models by :func:`envs.rl.stats.algorithm_and_run`; a planner is its spec."""
+    from envs.rl.stats import algorithm_and_run
+
+    m = _MODEL.match(planner)
+    if m:
+        return f"{m.group(1)} (per-scene, {'best' if m.group(6) else 'last'} ckpt)", m.group(5)
+    algo, run = algorithm_and_run(planner, seed)
+    return algo, run
+
+
+def cmd_analyse(args: argparse.Namespace) -> int:
+    """rliable tables, per-spec summaries, the profile and learning-curve figures."""
+    from envs.eval.store import read_records
+    from envs.eval.summary import summarize, summary_markdown
+    from envs.rl import stats
+
+    tasks = {scene: stats.read_rows([args.results / f"{scene}.csv"]) for scene in args.scenes}
+    out = [f"# RL protocol report\n\nFrom `python scripts/rl_protocol.py analyse` over {', '.join(tasks)} "
+           f"({', '.join(str(args.results / f'{s}.csv') for s in tasks)}).\n"]
+    cols = [("planner", "spec"), ("runs", "runs"), ("success", "success"), ("clean", "clean success"),
+            ("collision_rate", "collision rate"), ("static_collision_rate", "static collision"),
+            ("dynamic_collision_rate", "dynamic collision"), ("time_to_goal_s", "time to goal s (ok)"),
+            ("stuck_rate", "stuck")]
+    for scene in tasks:
+        recs = read_records(args.results / f"{scene}.csv")
+        out.append(f"## Per spec: {scene} scene (Wilson / t 95% intervals over maps)\n\n"
+                   f"{summary_markdown(summarize(recs), cols)}\n")
+    pairs_of = []
+    for metric in args.metrics:
+        dropped: list[str] = []
+        scores = stats.score_matrices(tasks, metric, protocol_label, dropped=dropped)
+        if dropped and metric == args.metrics[0]:
+            out.append(f"Left out (no rows in every scene): {', '.join(dropped)}.\n")
+        table = stats.aggregate_table(scores, reps=args.reps, seed=0)
+        out.append(f"## rliable: {metric} (score per run and task in %, tasks: {', '.join(tasks)})\n\n"
+                   f"{stats.aggregate_markdown(table, scores)}\n")
+        rl = [a for a in scores if a.startswith(("ppo", "sac"))]
+        planners = [a for a in scores if a not in rl]
+        pairs = [(a, b) for a in rl for b in planners] + [(a, b) for i, a in enumerate(rl) for b in rl[i + 1:]]
+        imp = stats.improvement_table(scores, pairs, reps=args.reps, seed=0)
+        out.append(f"Probability of improvement ({metric}):\n\n{stats.improvement_markdown(imp)}\n")
+        pairs_of.append((metric, scores))
+    runs = {a: m[:, 0].size for a, m in pairs_of[0][1].items()}
+    out.append("Runs per algorithm: " + ", ".join(f"`{a}` {n}" for a, n in runs.items()) + ".\n")
+    report = args.results / "report.md"
+    report.write_text("\n".join(out))
+    print("\n".join(out))
+    plot_profiles(pairs_of[0][1], pairs_of[0][0], args.profile_figure, args.reps)
+    plot_curves(args.out_dir, args.curves_figure)
+    return 0
+
+
+def plot_profiles(scores: dict[str, np.ndarray], metric: str, out: Path, reps: int) -> None:
+    """Performance profiles (fraction of run-task scores > tau) with 95% bands."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from envs.rl import stats
+
+    taus, prof, ci = stats.performance_profiles(scores, reps=reps, seed=0)
+    fig, ax = plt.subplots(figsize=(9, 4.4))
+    for a in scores:
+        (line,) = ax.plot(100 * taus, prof[a], label=a, lw=1.5)
+        ax.fill_between(100 * taus, ci[a][0], ci[a][1], color=line.get_color(), alpha=0.15)
+    ax.set_xlabel(f"{metric} score tau (%)")
+    ax.set_ylabel("fraction of runs x scenes with score > tau")
+    ax.set_title(f"performance profiles ({metric}), 95% stratified-bootstrap bands", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def plot_curves(out_dir: Path, out: Path) -> None:
+    """Held-out clean-success learning curves per (algo, scene): mean over seeds, band from min to max."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), sharey=True)
+    for ax, scene in zip(axes, SCENES, strict=True):
+        for algo in ("ppo", "sac"):
+            logs = sorted(out_dir.glob(f"{algo}_{scene}_s*.csv"))
+            curves = []
+            for p in logs:
+                rows = [r for r in csv.DictReader(p.open()) if r["eval_clean_success_rate"] not in ("", None)]
+                curves.append({int(r["timesteps"]): 100 * float(r["eval_clean_success_rate"]) for r in rows})
+            if not curves:
+                continue
+            steps = sorted(set.intersection(*(set(c) for c in curves)))
+            y = np.array([[c[t] for t in steps] for c in curves])
+            (line,) = ax.plot(steps, y.mean(0), marker="o", ms=3, label=f"{algo} ({len(curves)} seeds)")
+            ax.fill_between(steps, y.min(0), y.max(0), color=line.get_color(), alpha=0.2)
+        ax.set_title(f"{scene} scene: held-out clean success % (10 validation maps)", fontsize=9)
+        ax.set_xlabel("timesteps")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[0].set_ylim(-3, 103)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse and run one step of the protocol."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="step", required=True)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--out-dir", type=Path, default=ROOT / "models" / "rl_protocol", help="the models")
+    common.add_argument("--results", type=Path, default=ROOT / "results" / "rl_protocol", help="CSVs and report")
+    common.add_argument("--scenes", nargs="+", choices=SCENES, default=list(SCENES))
+    common.add_argument("--dynamic", type=int, default=4, help="moving obstacles of the dynamic scene (default 4)")
+    t = sub.add_parser("train", parents=[common])
+    t.add_argument("--algos", nargs="+", choices=("ppo", "sac"), default=["ppo", "sac"])
+    t.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
+    t.add_argument("--ppo-timesteps", type=int, default=1_000_000)
+    t.add_argument("--sac-timesteps", type=int, default=200_000)
+    t.add_argument("--ppo-eval-freq", type=int, default=None, help="held-out evaluation every N steps (train's default)")
+    t.add_argument("--sac-eval-freq", type=int, default=None, help="held-out evaluation every N steps (train's default)")
+    t.add_argument("--jobs", type=int, default=2, help="trainings at a time (default 2: one per core)")
+    t.set_defaults(func=cmd_train)
+    e = sub.add_parser("evaluate", parents=[common])
+    e.add_argument("--planners", default="astar,aco-improved,aco-improved:local=dwa,aco-improved:local=window")
+    e.add_argument("--extra-models", nargs="*", type=Path, default=[], help="more models, evaluated in every scene")
+    e.add_argument("--maps", type=int, default=100)
+    e.add_argument("--size", type=int, default=20)
+    e.add_argument("--density", type=float, default=0.2)
+    e.add_argument("--workers", type=int, default=2)
+    e.set_defaults(func=cmd_evaluate)
+    a = sub.add_parser("analyse", parents=[common])
+    a.add_argument("--metrics", nargs="+", default=["clean_success", "success", "collision_free"])
+    a.add_argument("--reps", type=int, default=2000, help="bootstrap resamples")
+    a.add_argument("--profile-figure", type=Path, default=ROOT / "docs" / "images" / "rl_profiles.png")
+    a.add_argument("--curves-figure", type=Path, default=ROOT / "docs" / "images" / "rl_protocol_curves.png")
+    a.set_defaults(func=cmd_analyse)
+    args = p.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

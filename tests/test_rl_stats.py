@@ -1,0 +1,131 @@
+"""rliable aggregation of evaluate rows (envs.rl.stats) on synthetic data with known answers."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from envs.eval.rollout import COLUMNS
+from envs.rl import stats
+
+
+def _rows(planner: str, seed: int, outcomes: list[tuple[bool, int]]) -> list[dict[str, str]]:
+    return [{"planner": planner, "seed": str(seed), "map_id": f"m{i}", "success": str(ok).lower(), "driven": "true",
+             "collisions": str(c)} for i, (ok, c) in enumerate(outcomes)]
+
+
+def _tasks() -> dict[str, list[dict[str, str]]]:
+    """Two scenes; 'good' policy seeds 0-4 clean on 8-10 of 10 maps, 'bad' on 1-3; a planner always clean."""
+    tasks: dict[str, list[dict[str, str]]] = {}
+    for t, scene in enumerate(("static", "dynamic")):
+        rows: list[dict[str, str]] = []
+        for s in range(5):
+            good = 8 + (s + t) % 3
+            rows += _rows(f"ppo:m/ppo_{scene}_s{s}.zip", 0, [(i < good, 0) for i in range(10)])
+            bad = 1 + (s + t) % 3
+            rows += _rows(f"sac:m/sac_x_s{s}.zip", 0, [(True, 0 if i < bad else 1) for i in range(10)])
+        rows += _rows("astar", 7, [(True, 0)] * 10)
+        tasks[scene] = rows
+    return tasks
+
+
+def label(planner: str, seed: str) -> tuple[str, str]:
+    algo, run = stats.algorithm_and_run(planner, seed)
+    return ("ppo" if algo.startswith("ppo:") else algo), run
+
+
+def test_score_matrices_group_seeds_into_runs():
+    scores = stats.score_matrices(_tasks(), "clean_success", label)
+    assert set(scores) == {"ppo", "sac:m/sac_x_s*.zip", "astar"}
+    assert scores["ppo"].shape == (5, 2) and scores["astar"].shape == (1, 2)
+    assert scores["ppo"][0].tolist() == [0.8, 0.9]  # seed 0: 8/10 static, 9/10 dynamic
+    assert scores["sac:m/sac_x_s*.zip"][:, 0].tolist() == [0.1, 0.2, 0.3, 0.1, 0.2]
+    assert np.all(stats.score_matrices(_tasks(), "success", label)["sac:m/sac_x_s*.zip"] == 1.0)
+    with pytest.raises(ValueError, match="metric must be one of"):
+        stats.score_matrices(_tasks(), "speed", label)
+
+
+def test_incomplete_runs_are_an_error_or_dropped_by_name():
+    tasks = _tasks()
+    tasks["dynamic"] = [r for r in tasks["dynamic"] if r["planner"] != "sac:m/sac_x_s4.zip"]
+    with pytest.raises(ValueError, match="run 4 has no rows in task 'dynamic'"):
+        stats.score_matrices(tasks, "clean_success", label)
+    dropped: list[str] = []
+    scores = stats.score_matrices(tasks, "clean_success", label, dropped=dropped)
+    assert dropped == ["sac:m/sac_x_s*.zip run 4"] and scores["sac:m/sac_x_s*.zip"].shape == (4, 2)
+
+
+def test_aggregates_match_their_definitions():
+    scores = stats.score_matrices(_tasks(), "clean_success", label)
+    table = stats.aggregate_table(scores, reps=300)
+    ppo = scores["ppo"].ravel()
+    v, lo, hi = table["ppo"]["mean"]
+    assert v == pytest.approx(ppo.mean()) and lo <= v <= hi and 0.8 <= lo and hi <= 1.0
+    srt = np.sort(ppo)
+    assert table["ppo"]["iqm"][0] == pytest.approx(srt[2:8].mean())  # 10 scores: the middle 50%, 25% cut each end
+    assert table["ppo"]["optimality_gap"][0] == pytest.approx(np.mean(1 - ppo))
+    assert table["astar"]["iqm"] == (1.0, 1.0, 1.0) and table["astar"]["optimality_gap"] == (0.0, 0.0, 0.0)
+    for row in table.values():  # every interval inside [0, 1] and around its point
+        for value, low, high in row.values():
+            assert 0.0 <= low <= value + 1e-12 and value <= high + 1e-12 and high <= 1.0
+    again = stats.aggregate_table(scores, reps=300)
+    assert again == table  # seeded bootstrap
+    md = stats.aggregate_markdown(table, scores)
+    assert "| `ppo` | 5 x 2 |" in md and "optimality gap" in md
+
+
+def test_probability_of_improvement_and_profiles():
+    scores = stats.score_matrices(_tasks(), "clean_success", label)
+    imp = stats.improvement_table(scores, [("ppo", "sac:m/sac_x_s*.zip"), ("ppo", "astar"), ("astar", "ppo")], reps=300)
+    assert imp[("ppo", "sac:m/sac_x_s*.zip")][0] == 1.0  # every ppo score beats every sac score
+    ties = np.mean(scores["ppo"] == 1.0)  # a tie counts half
+    assert imp[("ppo", "astar")][0] == pytest.approx(0.5 * ties) and imp[("astar", "ppo")][0] == pytest.approx(1 - 0.5 * ties)
+    assert "P(X > Y)" in stats.improvement_markdown(imp)
+    taus, prof, ci = stats.performance_profiles(scores, np.array([0.0, 0.5, 0.85, 1.0]), reps=200)
+    assert prof["astar"].tolist() == [1.0, 1.0, 1.0, 0.0]  # score > tau: none above 1
+    assert prof["ppo"][1] == 1.0 and prof["ppo"][2] == pytest.approx(np.mean(scores["ppo"] > 0.85))
+    assert ci["ppo"].shape == (2, 4) and np.all(ci["ppo"][0] <= prof["ppo"] + 1e-12)
+
+
+def test_read_rows_of_an_evaluate_csv(tmp_path: Path):
+    path = tmp_path / "runs.csv"
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=COLUMNS, extrasaction="ignore", restval="")
+        w.writeheader()
+        for r in _rows("astar", 0, [(True, 0), (False, 2)]):
+            w.writerow(r)
+    rows = stats.read_rows([path])
+    assert len(rows) == 2 and stats.METRICS["clean_success"](rows) == 0.5
+    assert stats.METRICS["collision_free"](rows) == 0.5
+
+
+def test_algorithm_and_run_names():
+    assert stats.algorithm_and_run("ppo:models/p/ppo_dynamic_s3.best.zip", 0) == ("ppo:models/p/ppo_dynamic_s*.best.zip", "3")
+    assert stats.algorithm_and_run("sac:m_s10.zip:deterministic=false", 0) == ("sac:m_s*.zip:deterministic=false", "10")
+    assert stats.algorithm_and_run("aco-improved:local=dwa", 2_000_001) == ("aco-improved:local=dwa", "2000001")
+
+
+def _protocol():
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "rl_protocol.py"
+    spec = importlib.util.spec_from_file_location("rl_protocol", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_protocol_commands_and_labels(tmp_path):
+    proto = _protocol()
+    cmd = proto.train_command("sac", "dynamic", 2, tmp_path / "sac_dynamic_s2.zip", 80_000, 4, 10_000)
+    assert cmd[:8] == ["agv-aco", "train", "--algo", "sac", "--seed", "2", "--timesteps", "80000"]
+    assert cmd[-6:] == ["--eval-freq", "10000", "--env", "dynamic_obstacles=4", "--env", "obs_obstacles=4"]
+    assert "--env" not in proto.train_command("ppo", "static", 0, tmp_path / "p.zip", 10, 4)
+    # a protocol model is its algorithm (trained in the scene it is evaluated in), run = its training seed
+    assert proto.protocol_label("ppo:models/rl_protocol/ppo_dynamic_s4.best.zip", 0) == ("ppo (per-scene, best ckpt)", "4")
+    assert proto.protocol_label("sac:m/sac_static_s1.zip", 0) == ("sac (per-scene, last ckpt)", "1")
+    assert proto.protocol_label("ppo:models/ppo_waypoints_s1.zip", 0) == ("ppo:models/ppo_waypoints_s*.zip", "1")
+    assert proto.protocol_label("astar:local=dwa", 3) == ("astar:local=dwa", "3")
