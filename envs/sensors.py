@@ -193,13 +193,7 @@ def footprint_clearance(occ: np.ndarray, l: float, x: float, y: float, heading: 
     h, w = occ.shape
     ux, uy = math.cos(heading), math.sin(heading)
     hl, hw = 0.5 * length, 0.5 * width
-    cx = np.empty(4)
-    cy = np.empty(4)
-    for k in range(4):
-        sl = hl if k == 0 or k == 3 else -hl
-        sw = hw if k < 2 else -hw
-        cx[k] = x + sl * ux - sw * uy
-        cy[k] = y + sl * uy + sw * ux
+    cx, cy = _rect_corners(x, y, ux, uy, hl, hw)
     best = np.inf
     for k in range(4):  # walls
         best = min(best, cx[k], w * l - cx[k], cy[k], h * l - cy[k])

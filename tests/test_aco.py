@@ -15,8 +15,8 @@ from agv_aco.core.moves import move_matrix, step_matrix
 from agv_aco.maps import default_map, default_task, random_map
 from agv_aco.planners import plan
 from agv_aco.planners.aco import pheromone
-from agv_aco.planners.aco.colony import alpha_schedule, stable_iteration
 from agv_aco.planners.aco.heuristics import heuristic_matrix
+from agv_aco.planners.aco.iterations import alpha_schedule, stable_iteration
 
 FAST = {"ants": 6, "iterations": 6}
 PLANNERS = ["aco-basic", "aco-basic-goal", "aco-improved", "aco-improved-literal", "aco-basic+grid", "aco-basic+init"]

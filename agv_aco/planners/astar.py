@@ -68,6 +68,27 @@ def _heap_push(keys, vals, size, f, g, val):
 
 
 @numba.njit(cache=True, inline="always")
+def _push_growing(keys, vals, size, f, g, val):
+    """:func:`_heap_push`, doubling the heap's arrays first when they are full; returns (keys, vals, size)."""
+    if size == keys.shape[0]:
+        grown_k = np.empty((2 * size, 2))
+        grown_v = np.empty(2 * size, dtype=np.int64)
+        grown_k[:size] = keys
+        grown_v[:size] = vals
+        keys, vals = grown_k, grown_v
+    return keys, vals, _heap_push(keys, vals, size, f, g, val)
+
+
+@numba.njit(cache=True, inline="always")
+def _octile(dr, dc, cell_size, weight):
+    """The octile distance of a (rows, cols) offset in metres, times ``weight`` (0 when the weight is 0: Dijkstra)."""
+    if weight <= 0.0:
+        return 0.0
+    dr, dc = abs(dr), abs(dc)
+    return (max(dr, dc) + (SQRT2 - 1.0) * min(dr, dc)) * cell_size * weight
+
+
+@numba.njit(cache=True, inline="always")
 def _heap_pop(keys, vals, size):
     """Remove the top entry; returns (its value, the new size)."""
     top_v = vals[0]
@@ -133,18 +154,8 @@ def _search(mask, steps, width, start, goal, weight, cell_size):
             if nd < g[v]:
                 g[v] = nd
                 parent[v] = u
-                h = 0.0
-                if weight > 0.0:
-                    dr = abs(ur + _DR[k] - gr)
-                    dc = abs(uc + _DC[k] - gc)
-                    h = (max(dr, dc) + (SQRT2 - 1.0) * min(dr, dc)) * cell_size * weight
-                if size == keys.shape[0]:
-                    grown_k = np.empty((2 * size, 2))
-                    grown_v = np.empty(2 * size, dtype=np.int64)
-                    grown_k[:size] = keys
-                    grown_v[:size] = vals
-                    keys, vals = grown_k, grown_v
-                size = _heap_push(keys, vals, size, nd + h, nd, v)
+                h = _octile(ur + _DR[k] - gr, uc + _DC[k] - gc, cell_size, weight)
+                keys, vals, size = _push_growing(keys, vals, size, nd + h, nd, v)
     if not closed[goal]:
         return np.empty(0, dtype=np.int64), np.inf, expanded
     count = 1
@@ -223,18 +234,8 @@ def _search_states(mask, turn_ok, steps, width, start, goal, weight, cell_size, 
                 continue
             g[vi] = nd
             parent[vi] = s
-            h = 0.0
-            if weight > 0.0:
-                dr = abs(ur + _DR[k] - gr)
-                dc = abs(uc + _DC[k] - gc)
-                h = (max(dr, dc) + (SQRT2 - 1.0) * min(dr, dc)) * cell_size * weight
-            if size == keys.shape[0]:
-                grown_k = np.empty((2 * size, 2))
-                grown_v = np.empty(2 * size, dtype=np.int64)
-                grown_k[:size] = keys
-                grown_v[:size] = vals
-                keys, vals = grown_k, grown_v
-            size = _heap_push(keys, vals, size, nd + h, nd, v)
+            h = _octile(ur + _DR[k] - gr, uc + _DC[k] - gc, cell_size, weight)
+            keys, vals, size = _push_growing(keys, vals, size, nd + h, nd, v)
     if found < 0:
         return np.empty(0, dtype=np.int64), np.inf, expanded
     count = 1

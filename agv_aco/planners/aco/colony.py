@@ -38,25 +38,11 @@ from agv_aco.core.metrics import path_problems
 from agv_aco.core.moves import move_matrix, neighbour_table
 from agv_aco.planners.aco.config import BASIC, AcoConfig
 from agv_aco.planners.aco.heuristics import GOAL_AWARE, heuristic_matrix
+from agv_aco.planners.aco.iterations import alpha_schedule, new_history, stable_iteration
 from agv_aco.planners.aco.kernels import run_iteration, seed_rng
 from agv_aco.planners.aco.lattice import run_aco_lattice
 from agv_aco.planners.aco.pheromone import initial_pheromone
 from agv_aco.planners.result import PlanResult, make_result
-
-
-def alpha_schedule(iterations: int, alpha_max: float) -> np.ndarray:
-    """Eq. 12 for NC = 1..NC_max: NC_max / (NC_max - NC + 1), capped at alpha_max."""
-    nc = np.arange(1, iterations + 1)
-    return np.minimum(iterations / (iterations - nc + 1.0), alpha_max)
-
-
-def stable_iteration(best_so_far: np.ndarray) -> int:
-    """First iteration (1-based) at which the best-so-far length reaches its final value (0 if never finite)."""
-    final = best_so_far[-1]
-    if not np.isfinite(final):
-        return 0
-    return int(np.argmax(best_so_far <= final + 1e-9)) + 1
-
 
 #: bytes per cell of the H*W x 8 float64 tables (moves, neighbours, heuristic and its power, pheromone,
 #: weight cache, the eq. 6 and eq. 10 temporaries): ten of them, measured at 400-810 bytes per cell
@@ -177,12 +163,7 @@ def run_aco(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig = BASIC, s
     plen = np.zeros(c.ants, dtype=np.int64)
     lengths = np.zeros(c.ants)
     arrived = np.zeros(c.ants, dtype=np.bool_)
-    hist = {
-        "best_so_far": np.full(n_it, np.inf), "iteration_best": np.full(n_it, np.inf),
-        "mean_length": np.full(n_it, np.nan), "arrivals": np.zeros(n_it, dtype=np.int64),
-        "stuck": np.zeros(n_it, dtype=np.int64), "backtracks": np.zeros(n_it, dtype=np.int64),
-        "alpha": alphas.copy(), "elapsed_s": np.zeros(n_it),
-    }
+    hist = new_history(n_it, alphas)
     best_len, best_path = np.inf, None
     ant_steps = 0
     seed_rng(kernel_seed)

@@ -26,6 +26,7 @@ from agv_aco.core.grid import Cell, GridMap
 from agv_aco.core.moves import move_matrix, neighbour_table
 from agv_aco.planners.aco.config import AcoConfig
 from agv_aco.planners.aco.heuristics import GOAL_AWARE, heuristic_matrix
+from agv_aco.planners.aco.iterations import alpha_schedule, new_history, stable_iteration
 from agv_aco.planners.aco.kernels import seed_rng
 from agv_aco.planners.aco.pheromone import initial_pheromone
 from agv_aco.planners.astar import SQRT2, _search_states, footprint_failure, footprint_moves, state_slots
@@ -225,11 +226,7 @@ def run_aco_lattice(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig, s
         tau = np.clip(tau, tmin, tmax)
     tau = np.ascontiguousarray(tau, dtype=np.float64)
     n_it = c.iterations
-    if c.dynamic_alpha:
-        nc = np.arange(1, n_it + 1)
-        alphas = np.minimum(n_it / (n_it - nc + 1.0), c.alpha_max)
-    else:
-        alphas = np.full(n_it, float(c.alpha))
+    alphas = alpha_schedule(n_it, c.alpha_max) if c.dynamic_alpha else np.full(n_it, float(c.alpha))
     greedy = c.heuristic in GOAL_AWARE
     wcache = np.zeros((n, 8))
     wstamp = np.zeros(n, dtype=np.int64)
@@ -240,12 +237,7 @@ def run_aco_lattice(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig, s
     plen = np.zeros(c.ants, dtype=np.int64)
     lengths = np.zeros(c.ants)
     arrived = np.zeros(c.ants, dtype=np.bool_)
-    hist = {
-        "best_so_far": np.full(n_it, np.inf), "iteration_best": np.full(n_it, np.inf),
-        "mean_length": np.full(n_it, np.nan), "arrivals": np.zeros(n_it, dtype=np.int64),
-        "stuck": np.zeros(n_it, dtype=np.int64), "backtracks": np.zeros(n_it, dtype=np.int64),
-        "alpha": alphas.copy(), "elapsed_s": np.zeros(n_it),
-    }
+    hist = new_history(n_it, alphas)
     best_len, best = np.inf, None
     seed_rng(kernel_seed)
     t_setup = time.perf_counter()
@@ -266,8 +258,7 @@ def run_aco_lattice(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig, s
         hist["best_so_far"][it] = best_len
         hist["elapsed_s"][it] = time.perf_counter() - t0
     t_end = time.perf_counter()
-    final = hist["best_so_far"][-1]
-    stable = int(np.argmax(hist["best_so_far"] <= final + 1e-9)) + 1 if np.isfinite(final) else 0
+    stable = stable_iteration(hist["best_so_far"])
     stats.update(
         time_s=t_end - t0, run_time_s=t_end - t0, setup_time_s=t_setup - t0, iterations_to_stable=stable,
         time_to_stable_s=float(hist["elapsed_s"][stable - 1]) if stable else float("nan"),

@@ -46,9 +46,10 @@ from agv_aco.core.connectivity import reachable
 from agv_aco.core.grid import SQRT2, Cell, GridMap
 from agv_aco.core.metrics import path_problems
 from agv_aco.core.moves import move_matrix, neighbour_table
-from agv_aco.planners.aco.colony import alpha_schedule, check_resources, stable_iteration
+from agv_aco.planners.aco.colony import check_resources
 from agv_aco.planners.aco.config import IMPROVED, AcoConfig
 from agv_aco.planners.aco.heuristics import GOAL_AWARE, heuristic_matrix
+from agv_aco.planners.aco.iterations import alpha_schedule, new_history, stable_iteration
 from agv_aco.planners.aco.kernels import seed_rng
 from agv_aco.planners.aco.local_search import improve_path
 from agv_aco.planners.aco.pheromone import initial_pheromone
@@ -300,13 +301,7 @@ def run_aco_plus(grid: GridMap, start: Cell, goal: Cell, config: PlusConfig = PL
     dist = np.zeros(n)
     prev = np.zeros(n, dtype=np.int64)
     mark_base = 1
-    hist = {
-        "best_so_far": np.full(n_it, np.inf), "iteration_best": np.full(n_it, np.inf),
-        "mean_length": np.full(n_it, np.nan), "arrivals": np.zeros(n_it, dtype=np.int64),
-        "stuck": np.zeros(n_it, dtype=np.int64), "backtracks": np.zeros(n_it, dtype=np.int64),
-        "alpha": alphas.copy(), "elapsed_s": np.zeros(n_it), "ant_best": np.full(n_it, np.inf),
-        "restarts": np.zeros(n_it, dtype=np.int64),
-    }
+    hist = {**new_history(n_it, alphas), "ant_best": np.full(n_it, np.inf), "restarts": np.zeros(n_it, dtype=np.int64)}
     best_len, best_path, best_dirs = np.inf, None, None
     since, restarts, ls_gain, ant_steps, ls_time = 0, 0, 0.0, 0, 0.0
     seed_rng(kernel_seed)
