@@ -13,7 +13,8 @@ M and NC_max (the defaults, 50 x 50), so the time ratios are like for like:
 3. the ablation of ``aco-plus`` (each component off, :data:`PLUS_ABLATION`) and the local search
    alone from the heuristic's greedy path (no ants), at 128x128, 256x256 and on maze-32-32-2;
 4. ns per ant step of both planners at 256x256 vs a tight roulette loop (sum 8 weights, draw, pick,
-   move; no tabu list, no pheromone) over the same map's weight table.
+   move; no tabu list, no pheromone) over the same map's weight table, and vs the same loop with a
+   tabu list (walks restart from the start at the goal), the least an ant step needs.
 
 Writes ``scale.csv`` (one row per measured case), ``summary.json`` and the figure. A results folder
 that already holds ``scale.csv`` is refused unless ``--overwrite``; an existing figure likewise.
@@ -36,6 +37,7 @@ from agv_aco.core.moves import move_matrix, neighbour_table
 from agv_aco.maps import default_task, random_map
 from agv_aco.maps.io import load_map
 from agv_aco.maps.scenarios import read_scenarios, scenario_map_path
+from agv_aco.plain import write_text_atomic
 from agv_aco.planners import plan, warm_up
 from agv_aco.planners.aco.heuristics import heuristic_matrix
 from agv_aco.planners.aco.plus import PLUS, PLUS_ABLATION, greedy_local_search
@@ -65,6 +67,54 @@ def roulette_loop(weights, nb, start, steps, seed):
             if acc > r:
                 break
         cur = nb[cur, nxt]
+        acc_total += total
+    return acc_total
+
+
+@numba.njit(cache=True)
+def roulette_tabu_loop(weights, nb, start, goal, steps, seed):
+    """The same loop with the least an ant needs on top: a tabu list (a bit set, cleared after each walk; the masked
+    weights are computed once per step); a walk restarts from ``start`` at the goal or when every neighbour is taboo.
+    Shows what the tabu list alone costs."""
+    np.random.seed(seed)
+    n = weights.shape[0]
+    seen = np.zeros(n // 64 + 1, dtype=np.uint64)
+    walk = np.zeros(n, dtype=np.int64)
+    w = np.zeros(8)
+    one = np.uint64(1)
+    m = 1
+    cur = start
+    seen[cur >> 6] |= one << np.uint64(cur & 63)
+    walk[0] = cur
+    acc_total = 0.0
+    for _ in range(steps):
+        total = 0.0
+        for k in range(8):
+            j = nb[cur, k]
+            free = ((seen[j >> 6] >> np.uint64(j & 63)) & one) == 0
+            w[k] = weights[cur, k] if free else 0.0
+            total += w[k]
+        if cur == goal or total <= 0.0 or m == n:
+            for t in range(m):
+                seen[walk[t] >> 6] = 0
+            m = 1
+            cur = start
+            seen[cur >> 6] |= one << np.uint64(cur & 63)
+            walk[0] = cur
+            continue
+        r = np.random.random() * total
+        acc = 0.0
+        nxt = 0
+        for k in range(8):
+            acc += w[k]
+            if w[k] > 0.0:
+                nxt = k
+            if acc > r:
+                break
+        cur = nb[cur, nxt]
+        seen[cur >> 6] |= one << np.uint64(cur & 63)
+        walk[m] = cur
+        m += 1
         acc_total += total
     return acc_total
 
@@ -222,11 +272,19 @@ def ns_per_step(args, summary: dict) -> None:
         roulette_loop(weights, nb, grid.index(s), steps, k)
         times.append((time.perf_counter() - t0) / steps * 1e9)
     out["roulette_loop"] = statistics.median(times)
+    roulette_tabu_loop(weights, nb, grid.index(s), grid.index(e), 10, 0)
+    times = []
+    for k in range(5):
+        t0 = time.perf_counter()
+        roulette_tabu_loop(weights, nb, grid.index(s), grid.index(e), steps, k)
+        times.append((time.perf_counter() - t0) / steps * 1e9)
+    out["roulette_tabu_loop"] = statistics.median(times)
     out.update({f"{p}_ratio": out[p] / out["roulette_loop"] for p in PLANNERS})
+    out.update({f"{p}_ratio_tabu": out[p] / out["roulette_tabu_loop"] for p in PLANNERS})
     summary["ns_per_step_256"] = out
     print(f"\n## ns per ant step at 256x256 (median of {args.seeds} runs; setup and local search excluded)")
-    print(f"tight roulette loop {out['roulette_loop']:.1f} ns; " +
-          "; ".join(f"{p} {out[p]:.1f} ns ({out[p + '_ratio']:.2f}x)" for p in PLANNERS))
+    print(f"tight roulette loop {out['roulette_loop']:.1f} ns; with a tabu list {out['roulette_tabu_loop']:.1f} ns; " +
+          "; ".join(f"{p} {out[p]:.1f} ns ({out[p + '_ratio']:.2f}x, {out[p + '_ratio_tabu']:.2f}x)" for p in PLANNERS))
 
 
 def figure(summary: dict, path: Path) -> None:
@@ -278,8 +336,9 @@ def main() -> int:
     out.mkdir(parents=True, exist_ok=True)
     for p in PLANNERS:
         warm_up(p)
+    shown = ("heuristic", "beta", "backtrack", "local_search", "deposit", "restart_after", "prune", "bound")
     print(f"load average before: {os.getloadavg()}, {os.cpu_count()} cores; plus defaults: "
-          f"{ {k: getattr(PLUS, k) for k in ('heuristic', 'beta', 'backtrack', 'local_search', 'deposit', 'restart_after')} }")
+          f"{ {k: getattr(PLUS, k) for k in shown} }")
     t0 = time.perf_counter()
     csv_rows: list[dict] = []
     summary: dict = {"args": {k: v for k, v in vars(args).items()}}
@@ -296,11 +355,9 @@ def main() -> int:
     print(f"\nload average after: {summary['load_after']}; wall {summary['wall_s']:.0f} s")
     keys = ["group", "size", "case", "variant", "planner", "seed", "success", "length", "astar", "gap_pct", "time_s",
             "ant_steps", "setup_s", "local_search_s"]
-    with open(out / "scale.csv", "w") as fh:
-        fh.write(",".join(keys) + "\n")
-        for r in csv_rows:
-            fh.write(",".join(str(r.get(k, "")) for k in keys) + "\n")
-    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=str))
+    lines = [",".join(keys)] + [",".join(str(r.get(k, "")) for k in keys) for r in csv_rows]
+    write_text_atomic(out / "scale.csv", "\n".join(lines) + "\n")  # a killed run leaves the old record whole
+    write_text_atomic(out / "summary.json", json.dumps(summary, indent=1, default=str))
     if "random" in summary:
         figure(summary, fig_path)
         print(f"wrote {out / 'scale.csv'}, {out / 'summary.json'}, {fig_path}")

@@ -38,18 +38,23 @@ sys.path.insert(0, str(ROOT))
 from envs.rl.config import TEST_SEED_BASE  # noqa: E402
 
 SCENES = ("static", "dynamic")
-_MODEL = re.compile(r"^(ppo|sac):(.*/)?(ppo|sac)_(static|dynamic)_s(\d+)(\.best)?\.zip$")
+OBS = ("waypoints", "goal")
+_MODEL = re.compile(r"^(ppo|sac):(.*/)?(ppo|sac)(_goal)?_(static|dynamic)_s(\d+)(\.best)?\.zip$")
 
 
-def _model(out_dir: Path, algo: str, scene: str, seed: int) -> Path:
-    return out_dir / f"{algo}_{scene}_s{seed}.zip"
+def _model(out_dir: Path, algo: str, scene: str, seed: int, obs: str = "waypoints") -> Path:
+    """``ALGO_SCENE_sS.zip`` for the waypoints observation (the first protocol run's names), ``ALGO_goal_SCENE_sS.zip``
+    for the goal observation."""
+    return out_dir / f"{algo}{'_goal' if obs == 'goal' else ''}_{scene}_s{seed}.zip"
 
 
 def train_command(algo: str, scene: str, seed: int, out: Path, timesteps: int, dynamic: int,
-                  eval_freq: int | None = None) -> list[str]:
+                  eval_freq: int | None = None, obs: str = "waypoints") -> list[str]:
     """The ``agv-aco train`` command of one protocol run."""
     cmd = ["agv-aco", "train", "--algo", algo, "--seed", str(seed), "--timesteps", str(timesteps), "--out", _rel(out),
            "--quiet"]
+    if obs != "waypoints":
+        cmd += ["--obs", obs]
     if eval_freq is not None:
         cmd += ["--eval-freq", str(eval_freq)]
     if scene == "dynamic":
@@ -62,20 +67,22 @@ def cmd_train(args: argparse.Namespace) -> int:
     args.out_dir.mkdir(parents=True, exist_ok=True)
     jobs = []
     for seed in args.seeds:
-        for scene in args.scenes:
-            for algo in args.algos:
-                out = _model(args.out_dir, algo, scene, seed)
-                steps = args.ppo_timesteps if algo == "ppo" else args.sac_timesteps
-                freq = args.ppo_eval_freq if algo == "ppo" else args.sac_eval_freq
-                if out.exists() or out.with_suffix(".json").exists():
-                    print(f"exists, skipped: {out}", flush=True)
-                    continue
-                jobs.append((algo, scene, seed, out, train_command(algo, scene, seed, out, steps, args.dynamic, freq)))
+        for obs in args.obs:
+            for scene in args.scenes:
+                for algo in args.algos:
+                    out = _model(args.out_dir, algo, scene, seed, obs)
+                    steps = args.ppo_timesteps if algo == "ppo" else args.sac_timesteps
+                    freq = args.ppo_eval_freq if algo == "ppo" else args.sac_eval_freq
+                    if out.exists() or out.with_suffix(".json").exists():
+                        print(f"exists, skipped: {out}", flush=True)
+                        continue
+                    cmd = train_command(algo, scene, seed, out, steps, args.dynamic, freq, obs)
+                    jobs.append((algo, obs, scene, seed, out, cmd))
     log = args.out_dir / "protocol.json"
     record = json.loads(log.read_text()) if log.exists() else {"runs": []}
 
     def run(job: tuple) -> dict:
-        algo, scene, seed, out, cmd = job
+        algo, obs, scene, seed, out, cmd = job
         t0 = time.perf_counter()
         log_file = out.with_suffix(".log")
         with log_file.open("w") as fh:
@@ -85,7 +92,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         if proc.returncode != 0:
             return {"command": " ".join(cmd), "returncode": proc.returncode, "stderr": log_file.read_text()[-2000:]}
         meta = json.loads(out.with_suffix(".json").read_text())
-        row = {"algo": algo, "scene": scene, "seed": seed, "model": str(out), "command": " ".join(cmd),
+        row = {"algo": algo, "obs": obs, "scene": scene, "seed": seed, "model": str(out), "command": " ".join(cmd),
                "timesteps": meta["timesteps"], "cpu_s": meta["cpu_s"], "wall_s": meta["wall_s"],
                "process_wall_s": round(time.perf_counter() - t0, 1), "process_cpu_s": round(ru.ru_utime + ru.ru_stime, 1),
                "eval_wall_s": meta["eval_wall_s"],
@@ -140,14 +147,28 @@ def _rel(p: Path) -> str:
     return p.as_posix() if r.startswith("..") else Path(r).as_posix()
 
 
+def _budget(model: str) -> str:
+    """The training budget of a model from its JSON sidecar, e.g. ``200k`` (``?`` when there is none)."""
+    meta = Path(model).with_suffix(".json")
+    if not meta.is_file():
+        return "?"
+    steps = json.loads(meta.read_text())["config"]["timesteps"]
+    return f"{steps // 1000}k" if steps % 1000 == 0 else str(steps)
+
+
 def protocol_label(planner: str, seed: int | str) -> tuple[str, str]:
-    """An evaluate row's (algorithm, run): a protocol model ``ALGO_SCENE_sS`` is ``ALGO`` (trained in the scene it is
-    evaluated in), run ``S``; other models by :func:`envs.rl.stats.algorithm_and_run`; a planner is its spec."""
+    """An evaluate row's (algorithm, run): a protocol model ``ALGO[_goal]_SCENE_sS`` is ``ALGO OBS BUDGET (best|last
+    ckpt)`` (trained in the scene it is evaluated in, budget from its sidecar; ``, trained SCENE`` is added for a
+    model from another folder, which ``--extra-models`` runs in every scene), run ``S``; other models by
+    :func:`envs.rl.stats.algorithm_and_run`; a planner is its spec."""
     from envs.rl.stats import algorithm_and_run
 
     m = _MODEL.match(planner)
     if m:
-        return f"{m.group(1)} (per-scene, {'best' if m.group(6) else 'last'} ckpt)", m.group(5)
+        obs = "goal" if m.group(4) else "waypoints"
+        where = "" if Path(m.group(2) or ".").name == "rl_protocol" else f", trained {m.group(5)}"
+        label = f"{m.group(1)} {obs} {_budget(planner.split(':', 1)[1])} ({'best' if m.group(7) else 'last'} ckpt{where})"
+        return label, m.group(6)
     algo, run = algorithm_and_run(planner, seed)
     return algo, run
 
@@ -228,8 +249,8 @@ def plot_curves(out_dir: Path, out: Path) -> None:
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), sharey=True)
     for ax, scene in zip(axes, SCENES, strict=True):
-        for algo in ("ppo", "sac"):
-            logs = sorted(out_dir.glob(f"{algo}_{scene}_s*.csv"))
+        for algo, obs in ((a, o) for o in OBS for a in ("ppo", "sac")):
+            logs = sorted(out_dir.glob(f"{_model(out_dir, algo, scene, 0, obs).name[:-5]}*.csv"))
             curves = []
             for p in logs:
                 rows = [r for r in csv.DictReader(p.open()) if r["eval_clean_success_rate"] not in ("", None)]
@@ -238,7 +259,7 @@ def plot_curves(out_dir: Path, out: Path) -> None:
                 continue
             steps = sorted(set.intersection(*(set(c) for c in curves)))
             y = np.array([[c[t] for t in steps] for c in curves])
-            (line,) = ax.plot(steps, y.mean(0), marker="o", ms=3, label=f"{algo} ({len(curves)} seeds)")
+            (line,) = ax.plot(steps, y.mean(0), marker="o", ms=3, label=f"{algo} {obs} ({len(curves)} seeds)")
             ax.fill_between(steps, y.min(0), y.max(0), color=line.get_color(), alpha=0.2)
         ax.set_title(f"{scene} scene: held-out clean success % (10 validation maps)", fontsize=9)
         ax.set_xlabel("timesteps")
@@ -259,6 +280,7 @@ def main(argv: list[str] | None = None) -> int:
     common.add_argument("--results", type=Path, default=ROOT / "results" / "rl_protocol", help="CSVs and report")
     common.add_argument("--scenes", nargs="+", choices=SCENES, default=list(SCENES))
     common.add_argument("--dynamic", type=int, default=4, help="moving obstacles of the dynamic scene (default 4)")
+    common.add_argument("--obs", nargs="+", choices=OBS, default=list(OBS), help="observation settings (train)")
     t = sub.add_parser("train", parents=[common])
     t.add_argument("--algos", nargs="+", choices=("ppo", "sac"), default=["ppo", "sac"])
     t.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])

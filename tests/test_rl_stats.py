@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
 
 import numpy as np
@@ -124,8 +125,19 @@ def test_protocol_commands_and_labels(tmp_path):
     assert cmd[:8] == ["agv-aco", "train", "--algo", "sac", "--seed", "2", "--timesteps", "80000"]
     assert cmd[-6:] == ["--eval-freq", "10000", "--env", "dynamic_obstacles=4", "--env", "obs_obstacles=4"]
     assert "--env" not in proto.train_command("ppo", "static", 0, tmp_path / "p.zip", 10, 4)
-    # a protocol model is its algorithm (trained in the scene it is evaluated in), run = its training seed
-    assert proto.protocol_label("ppo:models/rl_protocol/ppo_dynamic_s4.best.zip", 0) == ("ppo (per-scene, best ckpt)", "4")
-    assert proto.protocol_label("sac:m/sac_static_s1.zip", 0) == ("sac (per-scene, last ckpt)", "1")
+    goal = proto.train_command("ppo", "static", 1, tmp_path / "ppo_goal_static_s1.zip", 10, 4, obs="goal")
+    assert goal[goal.index("--obs") + 1] == "goal" and "--obs" not in cmd
+    assert proto._model(tmp_path, "ppo", "static", 1, "goal").name == "ppo_goal_static_s1.zip"
+    assert proto._model(tmp_path, "sac", "dynamic", 0).name == "sac_dynamic_s0.zip"
+    # a protocol model is its algorithm, observation and budget (trained in the scene it is evaluated in), run = its
+    # training seed; a model from another folder says where it was trained
+    (tmp_path / "rl_protocol").mkdir()
+    (tmp_path / "rl_protocol" / "ppo_dynamic_s4.best.json").write_text(json.dumps({"config": {"timesteps": 200_000}}))
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "sac_goal_static_s1.json").write_text(json.dumps({"config": {"timesteps": 70_500}}))
+    assert proto.protocol_label(f"ppo:{tmp_path}/rl_protocol/ppo_dynamic_s4.best.zip", 0) == (
+        "ppo waypoints 200k (best ckpt)", "4")
+    assert proto.protocol_label(f"sac:{tmp_path}/other/sac_goal_static_s1.zip", 0) == (
+        "sac goal 70500 (last ckpt, trained static)", "1")
     assert proto.protocol_label("ppo:models/ppo_waypoints_s1.zip", 0) == ("ppo:models/ppo_waypoints_s*.zip", "1")
     assert proto.protocol_label("astar:local=dwa", 3) == ("astar:local=dwa", "3")

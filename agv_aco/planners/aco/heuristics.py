@@ -73,6 +73,12 @@ def _octile(dr: np.ndarray, dc: np.ndarray) -> np.ndarray:
     return np.maximum(a, b) + (np.sqrt(2.0) - 1.0) * np.minimum(a, b)
 
 
+def octile_to_goal(grid: GridMap, goal: tuple[int, int]) -> np.ndarray:
+    """The octile distance of every cell (flat) to ``goal`` in map units: a lower bound of any path's length left."""
+    rows, cols = np.divmod(np.arange(grid.height * grid.width), grid.width)
+    return _octile(rows - goal[0], cols - goal[1]) * grid.cell_size
+
+
 def _progress(grid: GridMap, d_ij: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
     """exp(-(d_ij + h_j - h_i) / l) with h the octile distance to the goal (see the module docstring)."""
     w, l = grid.width, grid.cell_size

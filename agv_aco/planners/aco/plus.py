@@ -2,8 +2,8 @@
 
 Every component is a field of :class:`PlusConfig` (a subclass of
 :class:`~agv_aco.planners.aco.config.AcoConfig`, so every ACO option keeps its meaning and rule) and
-can be switched off; :data:`PLUS_ABLATION` names the variants with one component off. The
-components, all on by default:
+can be switched; :data:`PLUS_ABLATION` names the variants with one component switched. The
+components (1-6 on by default, 7 off):
 
 1. ``heuristic="progress"``: eta = exp(-(d_ij + h_j - h_i) / l) with the octile distance h to the goal
    (:mod:`agv_aco.planners.aco.heuristics`); eq. 10's contrast fades with the distance to the goal.
@@ -18,15 +18,24 @@ components, all on by default:
    ``tau_max`` whatever the map's scale (eq. 4's Q / L is 0.25 at L = 400, under the paper's tau_min = 5).
 5. ``restart_after=15`` (0 = off): when the global best has not improved for that many iterations, every
    edge is reset to ``tau_max`` (MMAS's restart on stagnation).
+6. ``prune=True``: before the ants walk, the cells no shortest path can use (simplicial cells: dead-end
+   corridors, pockets, room corners; :mod:`agv_aco.core.pruning`) are removed from the move graph. The
+   optimum is kept exactly; on a maze the ants then walk the corridors that lead somewhere instead of
+   backtracking out of dead ends (maze512-1-0: 126,283 of 131,071 free cells go).
+7. ``bound`` (off by default; e.g. 1.25): an ant stops once its length plus the octile distance left
+   exceeds ``bound`` times the best length so far. It saves a quarter of the ant steps on mazes, but
+   on room maps, where the octile distance is a poor bound, it stops almost every ant and the colony
+   stops learning (8room_000: 18.8% gap against 6.3%), so it is not a default.
 
 Speed: pheromone evaporates lazily (a per-cell stamp; an edge is brought up to date, ``(1 - rho)^dt``
 then ``tau_min``, when an ant reads it or a deposit writes it), so an iteration costs the ants' steps,
 not a pass over every edge; only two path buffers are kept (the current ant's and the
 iteration-best). Lazy evaporation is exact in arithmetic but not bit-for-bit the eager loop of
 ``aco-basic``/``aco-improved`` (``keep**dt`` vs ``dt`` products), which is why only ``aco-plus`` uses it.
-The weight cache the roulette reads (tau^alpha * eta^beta per edge, recomputed per iteration) is
-float32, the visit stamps int32; tau and eta^beta stay float64 (deposits accumulate in tau). At
-256x256 this measured no clear gain on a loaded machine (70-90 ns per ant step either way).
+The weight cache the roulette reads (tau^alpha * eta^beta per edge, recomputed at a cell's first visit
+in an iteration) is float32; tau and eta^beta stay float64 (deposits accumulate in tau). The tabu
+list is a bit set and neighbours are flat offsets (:func:`plus_ants` says why); measured by
+``scripts/bench_scale.py`` (docs/scale.md).
 
 Pheromone starts at ``tau_max`` everywhere (MMAS); ``init_pheromone=True`` instead scales eq. 6 into
 ``[tau_min, tau_max]``. The same seed gives the same result; every path is checked against its move matrix.
@@ -43,18 +52,19 @@ import numba
 import numpy as np
 
 from agv_aco.core.connectivity import reachable
-from agv_aco.core.grid import SQRT2, Cell, GridMap
+from agv_aco.core.grid import DIRECTION_COLS, DIRECTION_ROWS, SQRT2, Cell, GridMap
 from agv_aco.core.metrics import path_problems
 from agv_aco.core.moves import move_matrix, neighbour_table
+from agv_aco.core.pruning import pruned_moves, simplicial_prune
 from agv_aco.planners.aco.colony import check_resources
 from agv_aco.planners.aco.config import IMPROVED, AcoConfig
-from agv_aco.planners.aco.heuristics import GOAL_AWARE, heuristic_matrix
+from agv_aco.planners.aco.heuristics import GOAL_AWARE, heuristic_matrix, octile_to_goal
 from agv_aco.planners.aco.iterations import alpha_schedule, new_history, stable_iteration
 from agv_aco.planners.aco.kernels import seed_rng
 from agv_aco.planners.aco.local_search import improve_path
 from agv_aco.planners.aco.pheromone import initial_pheromone
 from agv_aco.planners.result import PlanResult, make_result
-from agv_aco.validate import Choice, Int, option
+from agv_aco.validate import Bool, Choice, Int, Real, option
 
 DEPOSITS: tuple[str, ...] = ("schedule", "iteration-best", "global-best")
 
@@ -68,6 +78,9 @@ class PlusConfig(AcoConfig):
     deposit: str = option("schedule", Choice(*DEPOSITS), "aco-plus: the depositing path: iteration-best, global-best or schedule")
     gb_every: int = option(2, Int(1, 100_000), "aco-plus: with deposit=schedule the global best deposits every N iterations")
     restart_after: int = option(15, Int(0, 100_000), "aco-plus: reset tau after N iterations without improvement (0: off)")
+    prune: bool = option(True, Bool(), "aco-plus: remove the cells no shortest path uses (dead ends, pockets) first")
+    bound: float = option(0.0, Real(0.0, 1e6), "aco-plus: an ant stops when its length plus the octile distance left "
+                                               "exceeds this times the best length so far (0: off, the default)")
 
 
 #: ``aco-plus``'s defaults: the improved ACO's move rules (forbidden grid, dead corners), its M and NC_max,
@@ -75,7 +88,8 @@ class PlusConfig(AcoConfig):
 PLUS = PlusConfig(**{**{f.name: getattr(IMPROVED, f.name) for f in fields(IMPROVED)}, "heuristic": "progress", "backtrack": True,
                      "init_pheromone": False, "dynamic_alpha": False, "tau_min": 0.05, "tau_max": 1.0, "beta": 2.0})
 
-#: Ablation of ``aco-plus``: each component off (variant name -> the fields it changes).
+#: Ablation of ``aco-plus``: each component off, and the one that is off by default on (variant name -> the fields
+#: it changes).
 PLUS_ABLATION: dict[str, dict[str, Any]] = {
     "aco-plus": {},
     "-progress (eq. 10 repaired)": {"heuristic": "repaired"},
@@ -83,6 +97,8 @@ PLUS_ABLATION: dict[str, dict[str, Any]] = {
     "-local search": {"local_search": 0},
     "-schedule (iteration-best)": {"deposit": "iteration-best"},
     "-restarts": {"restart_after": 0},
+    "-pruning": {"prune": False},
+    "+bound 1.25 (off by default)": {"bound": 1.25},
 }
 
 
@@ -99,15 +115,27 @@ def _refresh(tau, tstamp, cell, upto, powk, tmin):
 
 
 @numba.njit(cache=True)
-def plus_ants(tau, tstamp, powk, it, tmin, etab, allow, steplen, nb, start, goal, ants, alpha, goal_greedy, backtrack,
-              wcache, wstamp, visit, visit_base, cur_path, cur_dirs, best_path, best_dirs):
+def plus_ants(tau, tstamp, powk, it, tmin, etab, meta, steplen, offs, pad, start, goal, ants, alpha, goal_greedy,
+              backtrack, wcache, wstamp, tabu, marked, cur_path, cur_dirs, best_path, best_dirs, hgoal, bound):
     """Let ``ants`` ants walk (roulette over tau^alpha * eta^beta, tabu list, lazy evaporation); keep the best.
 
-    Iteration ``it`` (1-based) reads tau as of the end of iteration ``it - 1``. ``allow`` is one byte
-    per cell (bit k: direction k allowed), ``steplen`` the length of a step per direction and ``nb``
-    int32: the walk touches 9 bytes of move tables per cell instead of the 128 of D and the int64
-    neighbour table, which is what keeps an ant step near a bare roulette loop on 256x256 maps. Returns
-    ``(arrivals, stuck, best_length, best_cells, sum_length, backtracks, steps)``.
+    Iteration ``it`` (1-based) reads tau as of the end of iteration ``it - 1``. What keeps a step near
+    a bare roulette loop on 256x256 maps (:func:`compact_moves` builds the tables):
+
+    * ``meta`` (uint16 per cell): bits 0-7 the allowed directions, bits 8-11 the direction of an
+      allowed step into the goal plus one (0: none), so a step reads one small word of move rules;
+    * neighbours are ``cell + offs[k]`` (flat offsets), not a table; a forbidden move never needs its
+      neighbour, and the tabu test of one is harmless because the tabu bit set is padded by ``pad``
+      (= width + 1) cells on both sides;
+    * the tabu list is a bit set (uint64 words, all zero between ants: 8 kB at 256x256, in the L1
+      cache where an int32 mark per cell is not), cleared after each ant from ``marked``, the cells it
+      set; the candidate test has no branch;
+    * ``wcache`` (flat float32, 8 per cell) holds tau^alpha * eta^beta, computed at a cell's first
+      visit in an iteration; unsigned indices spare numba's negative-index checks.
+
+    ``steplen`` is the length of a step per direction. An ant stops (``bounded``) when its length plus
+    ``hgoal`` (the octile distance left, a lower bound) exceeds ``bound``. Returns ``(arrivals, stuck,
+    best_length, best_cells, sum_length, backtracks, steps, bounded)``.
     """
     arrivals = 0
     stuck = 0
@@ -116,81 +144,108 @@ def plus_ants(tau, tstamp, powk, it, tmin, etab, allow, steplen, nb, start, goal
     sum_len = 0.0
     backtracks = 0
     total_steps = 0
-    for a in range(ants):
-        mark = visit_base + a + 1
-        cur = start
-        visit[cur] = mark
+    bounded = 0
+    check_bound = bound < np.inf
+    w = np.zeros(8, dtype=np.float32)
+    one = np.uint64(1)
+    six = np.uint64(6)
+    m63 = np.uint64(63)
+    ugoal = np.uint64(goal)
+    upad = np.uint64(pad)
+    upto = it - 1
+    uoffs = np.empty(8, dtype=np.uint64)
+    for k in range(8):
+        uoffs[k] = np.uint64(offs[k] + pad)  # tabu index of the neighbour = cur + offs[k] + pad
+    for _ in range(ants):
+        cur = np.uint64(start)
+        t0 = cur + upad
+        tabu[t0 >> six] |= one << (t0 & m63)
+        marked[0] = cur
+        n_marked = 1
         cur_path[0] = cur
         steps = 1
         length = 0.0
         ok = False
         while True:
-            if cur == goal:
+            if cur == ugoal:
                 ok = True
                 break
+            if check_bound and length + hgoal[cur] > bound:
+                bounded += 1
+                break
             total_steps += 1
+            base = cur * np.uint64(8)
+            mt = meta[cur]
+            bits = mt & 255
             if wstamp[cur] != it:
-                _refresh(tau, tstamp, cur, it - 1, powk, tmin)
-                bits = allow[cur]
+                dt = upto - tstamp[cur]
+                if dt > 0:
+                    f = powk[dt]
+                    for k in range(8):
+                        v = tau[cur, k] * f
+                        tau[cur, k] = v if v > tmin else tmin
+                    tstamp[cur] = upto
                 for k in range(8):
                     if (bits >> k) & 1:
                         if alpha == 1.0:
-                            wcache[cur, k] = tau[cur, k] * etab[cur, k]
+                            wcache[base + k] = tau[cur, k] * etab[cur, k]
                         else:
-                            wcache[cur, k] = tau[cur, k] ** alpha * etab[cur, k]
+                            wcache[base + k] = tau[cur, k] ** alpha * etab[cur, k]
                     else:
-                        wcache[cur, k] = 0.0
+                        wcache[base + k] = 0.0
                 wstamp[cur] = it
-            total = 0.0
-            count = 0
             nxt = -1
-            bits = allow[cur]
-            cand = 0  # bit k: direction k is a candidate (allowed, not in the tabu list)
-            for k in range(8):
-                if not (bits >> k) & 1:
-                    continue
-                j = nb[cur, k]
-                if visit[j] == mark:
-                    continue
-                if goal_greedy and j == goal:
-                    nxt = k
-                    break
-                cand |= 1 << k
-                total += wcache[cur, k]
-                count += 1
-            if nxt < 0:
+            gd = (mt >> 8) - 1
+            if goal_greedy and gd >= 0:
+                nxt = gd
+            else:
+                count = 0
+                for k in range(8):
+                    tj = cur + uoffs[k]
+                    vis = (tabu[tj >> six] >> (tj & m63)) & one
+                    cand = ((bits >> k) & 1) & (1 - vis)
+                    w[k] = wcache[base + k] if cand else np.float32(0.0)
+                    count += cand
                 if count == 0:
                     if backtrack and steps > 1:
                         steps -= 1
                         length -= steplen[cur_dirs[steps - 1]]
-                        cur = cur_path[steps - 1]
+                        cur = np.uint64(cur_path[steps - 1])
                         backtracks += 1
                         continue
                     break
+                total = ((w[0] + w[1]) + (w[2] + w[3])) + ((w[4] + w[5]) + (w[6] + w[7]))
                 if total > 0.0:
-                    r = np.random.random() * total
-                    acc = 0.0
+                    r = np.float32(np.random.random()) * total
+                    acc = np.float32(0.0)
                     for k in range(8):
-                        if (cand >> k) & 1:
-                            acc += wcache[cur, k]
+                        if w[k] > 0.0:
                             nxt = k
+                            acc += w[k]
                             if acc > r:
                                 break
                 else:
                     pick = int(np.random.random() * count)
                     for k in range(8):
-                        if (cand >> k) & 1:
+                        tj = cur + uoffs[k]
+                        if ((bits >> k) & 1) and ((tabu[tj >> six] >> (tj & m63)) & one) == 0:
                             nxt = k
                             if pick == 0:
                                 break
                             pick -= 1
-            j = nb[cur, nxt]
+            j = np.uint64(np.int64(cur) + offs[nxt])
             cur_dirs[steps - 1] = nxt
             length += steplen[nxt]
             cur_path[steps] = j
             steps += 1
-            visit[j] = mark
+            tj = j + upad
+            tabu[tj >> six] |= one << (tj & m63)
+            marked[n_marked] = j
+            n_marked += 1
             cur = j
+        for t in range(n_marked):
+            c = np.uint64(marked[t]) + upad
+            tabu[c >> six] = 0
         if ok:
             arrivals += 1
             sum_len += length
@@ -201,9 +256,9 @@ def plus_ants(tau, tstamp, powk, it, tmin, etab, allow, steplen, nb, start, goal
                     best_path[t] = cur_path[t]
                 for t in range(steps - 1):
                     best_dirs[t] = cur_dirs[t]
-        else:
+        elif not (check_bound and length + hgoal[cur] > bound):
             stuck += 1
-    return arrivals, stuck, best_len, best_m, sum_len, backtracks, total_steps
+    return arrivals, stuck, best_len, best_m, sum_len, backtracks, total_steps, bounded
 
 
 @numba.njit(cache=True)
@@ -216,22 +271,47 @@ def plus_deposit(tau, tstamp, powk, it, tmin, tmax, path, dirs, m, amount):
         tau[c, dirs[t]] = v if v < tmax else tmax
 
 
-def _compact_moves(grid: GridMap, d: np.ndarray, nb: np.ndarray, c: PlusConfig, goal: int):
-    """(allowed-direction bits per cell as uint8, int32 neighbour table), cached on the map per move rules."""
+def compact_moves(grid: GridMap, d: np.ndarray, nb: np.ndarray, c: PlusConfig, start: int, goal: int) -> np.ndarray:
+    """The uint16 move word per cell :func:`plus_ants` reads (allowed directions, step into the goal), cached on the
+    map per move rules and task."""
     def make():
-        bits = (np.isfinite(d) * (1 << np.arange(8))).sum(axis=1).astype(np.uint8)
-        nb32 = nb.astype(np.int32)
-        bits.setflags(write=False)
-        nb32.setflags(write=False)
-        return bits, nb32
+        ok = np.isfinite(d)
+        meta = (ok * (1 << np.arange(8))).sum(axis=1).astype(np.uint16)
+        rows, ks = np.nonzero(ok & (nb == goal))
+        meta[rows] |= ((ks + 1) << 8).astype(np.uint16)
+        meta.setflags(write=False)
+        return meta
 
-    return grid.cached(("aco-plus-moves", bool(c.corner_cutting), c.dead_corners, goal), make)
+    return grid.cached(("aco-plus-moves", bool(c.corner_cutting), c.dead_corners, bool(c.prune), start, goal), make)
+
+
+def walk_moves(grid: GridMap, start: Cell, goal: Cell, c: PlusConfig) -> tuple[np.ndarray, int]:
+    """(the move matrix the ants and the local search walk, the number of pruned cells): the rules' D, without
+    the pruned cells when ``c.prune``.
+
+    The cells are pruned on the rule-only graph (no dead corners: the dead-corner rule removes the direct
+    moves the simplicial test relies on) and then removed from D; every shortest path of D avoids them,
+    so the optimum stays. Cached on the map per task and rules.
+    """
+    s, e = grid.index(start), grid.index(goal)
+    d = move_matrix(grid, bool(c.corner_cutting), c.dead_corners, e)
+    if not c.prune:
+        return d, 0
+
+    def make():
+        nb = neighbour_table(grid)
+        removed = simplicial_prune(move_matrix(grid, bool(c.corner_cutting), "none", e), nb, s, e)
+        out = pruned_moves(d, nb, removed)
+        out.setflags(write=False)
+        return out, int(removed.sum())
+
+    return grid.cached(("aco-plus-pruned", tuple(start), tuple(goal), bool(c.corner_cutting), c.dead_corners), make)
 
 
 def _setup(grid: GridMap, d: np.ndarray, start: Cell, goal: Cell, c: PlusConfig, tmin: float, tmax: float):
     """(eta^beta, tau0, init stats) for ``c`` on this map and task (cached on the map per task and options)."""
-    key = ("aco-plus-setup", tuple(start), tuple(goal), bool(c.corner_cutting), c.dead_corners, c.heuristic,
-           c.omega, c.lam, c.beta, bool(c.init_pheromone), c.sigma, tmin, tmax)
+    key = ("aco-plus-setup", tuple(start), tuple(goal), bool(c.corner_cutting), c.dead_corners, bool(c.prune),
+           c.heuristic, c.omega, c.lam, c.beta, bool(c.init_pheromone), c.sigma, tmin, tmax)
 
     def make():
         eta = heuristic_matrix(grid, d, start, goal, c.heuristic, c.omega, c.lam)
@@ -278,9 +358,14 @@ def run_aco_plus(grid: GridMap, start: Cell, goal: Cell, config: PlusConfig = PL
     tmin = float(c.tau_min) if bounded else 0.0
     tmax = float(c.tau_max) if bounded else 1.0
     cap = float(c.tau_max) if bounded else np.inf
+    rules_d = d
+    d, stats["pruned_cells"] = walk_moves(grid, start, goal, c)
     etab, tau0, info = _setup(grid, d, start, goal, c, tmin, tmax)
+    hgoal = grid.cached(("octile-to-goal", tuple(goal)), lambda: octile_to_goal(grid, goal))
     stats.update(copy.deepcopy(info))
-    allow, nb32 = _compact_moves(grid, d, nb, c, e)
+    meta = compact_moves(grid, d, nb, c, s, e)
+    offs = (DIRECTION_ROWS * grid.width + DIRECTION_COLS).astype(np.int64)
+    pad = grid.width + 1
     steplen = np.array([grid.cell_size * (SQRT2 if k % 2 == 0 else 1.0) for k in range(8)])
     tau = tau0.copy()
     n_it = c.iterations
@@ -288,9 +373,10 @@ def run_aco_plus(grid: GridMap, start: Cell, goal: Cell, config: PlusConfig = PL
     tstamp = np.zeros(n, dtype=np.int32)
     alphas = alpha_schedule(n_it, c.alpha_max) if c.dynamic_alpha else np.full(n_it, float(c.alpha))
     greedy = c.heuristic in GOAL_AWARE
-    wcache = np.zeros((n, 8), dtype=np.float32)  # float32: half the bytes per step; only the roulette reads it
+    wcache = np.zeros(n * 8, dtype=np.float32)  # float32: half the bytes per step; only the roulette reads it
     wstamp = np.zeros(n, dtype=np.int32)
-    visit = np.zeros(n, dtype=np.int32 if n_it * c.ants < 2**31 - 1 else np.int64)
+    tabu = np.zeros((n + 2 * pad + 63) // 64 + 1, dtype=np.uint64)
+    marked = np.zeros(n, dtype=np.int32)
     cur_path = np.zeros(n, dtype=np.int32)
     cur_dirs = np.zeros(n, dtype=np.int8)
     ib_path = np.zeros(n, dtype=np.int32)
@@ -303,13 +389,15 @@ def run_aco_plus(grid: GridMap, start: Cell, goal: Cell, config: PlusConfig = PL
     mark_base = 1
     hist = {**new_history(n_it, alphas), "ant_best": np.full(n_it, np.inf), "restarts": np.zeros(n_it, dtype=np.int64)}
     best_len, best_path, best_dirs = np.inf, None, None
-    since, restarts, ls_gain, ant_steps, ls_time = 0, 0, 0.0, 0, 0.0
+    since, restarts, ls_gain, ant_steps, ls_time, bounded_total = 0, 0, 0.0, 0, 0.0, 0
     seed_rng(kernel_seed)
     t_setup = time.perf_counter()
     for it in range(n_it):
-        arr, stuck, b_len, b_m, sum_len, backs, steps = plus_ants(
-            tau, tstamp, powk, it + 1, tmin, etab, allow, steplen, nb32, s, e, c.ants, float(alphas[it]), greedy,
-            bool(c.backtrack), wcache, wstamp, visit, it * c.ants, cur_path, cur_dirs, ib_path, ib_dirs)
+        bound = c.bound * best_len if c.bound > 0 else np.inf
+        arr, stuck, b_len, b_m, sum_len, backs, steps, n_bounded = plus_ants(
+            tau, tstamp, powk, it + 1, tmin, etab, meta, steplen, offs, pad, s, e, c.ants, float(alphas[it]), greedy,
+            bool(c.backtrack), wcache, wstamp, tabu, marked, cur_path, cur_dirs, ib_path, ib_dirs, hgoal, bound)
+        bounded_total += n_bounded
         ant_steps += steps
         hist["arrivals"][it], hist["stuck"][it], hist["backtracks"][it] = arr, stuck, backs
         improved = False
@@ -352,14 +440,14 @@ def run_aco_plus(grid: GridMap, start: Cell, goal: Cell, config: PlusConfig = PL
         time_to_stable_s=float(hist["elapsed_s"][stable - 1]) if stable else float("nan"),
         stuck_total=int(hist["stuck"].sum()), backtracks_total=int(hist["backtracks"].sum()),
         arrivals_total=int(hist["arrivals"].sum()), ant_steps=int(ant_steps), restarts=restarts,
-        local_search_gain=float(ls_gain), ants=c.ants, iterations=n_it,
+        local_search_gain=float(ls_gain), ants=c.ants, iterations=n_it, bounded_total=bounded_total,
     )
     if best_path is None:
         return make_result(grid, name, [], stats, history=hist,
                            reason=f"no ant reached the goal in {n_it} iterations of {c.ants} ants "
                                   f"({stats['stuck_total']} got stuck)")
     cells = [grid.cell(int(i)) for i in best_path]
-    problems = path_problems(grid, cells, bool(c.corner_cutting), moves=d)
+    problems = path_problems(grid, cells, bool(c.corner_cutting), moves=rules_d)
     if problems:  # a bug, never expected: the kernels and the local search only take allowed moves
         raise RuntimeError(f"aco-plus produced an invalid path: {problems[0]}")
     return make_result(grid, name, cells, stats, history=hist)
@@ -374,7 +462,7 @@ def greedy_local_search(grid: GridMap, start: Cell, goal: Cell, config: PlusConf
     """
     c = config
     s, e = grid.index(start), grid.index(goal)
-    d = move_matrix(grid, bool(c.corner_cutting), c.dead_corners, e)
+    d, _ = walk_moves(grid, start, goal, c)
     nb = neighbour_table(grid)
     bounded = c.tau_min is not None
     tmin, tmax = (float(c.tau_min), float(c.tau_max)) if bounded else (0.0, 1.0)
