@@ -5,14 +5,16 @@ held-out maps, aggregate over seeds with rliable.
     python scripts/rl_protocol.py evaluate --maps 100
     python scripts/rl_protocol.py analyse
 
-``train`` runs ``agv-aco train --algo ALGO --seed S --out DIR/ALGO_SCENE_sS.zip [--env dynamic_obstacles=N
---env obs_obstacles=N]`` for every algorithm, scene and seed, ``--jobs`` at a time (one torch thread each),
+``train`` runs ``agv-aco train --algo ALGO --seed S --out DIR/ALGO[_goal]_SCENE_sS.zip [--obs goal] [--env
+dynamic_obstacles=N --env obs_obstacles=N]`` for every observation setting (``--obs``), algorithm, scene and
+seed, ``--jobs`` at a time (one torch thread each),
 skipping models that exist (never overwriting), and records each command with its wall and CPU seconds in
 ``DIR/protocol.json``. ``evaluate`` runs one ``agv-aco evaluate`` per scene over ``--maps`` held-out random
 maps (map seeds from ``envs.rl.config.TEST_SEED_BASE``, never used in training or validation): the planners
-(``--planners``) and every trained model's best checkpoint (``ALGO:DIR/ALGO_SCENE_sS.best.zip``) in the scene
-it was trained in, plus ``--extra-models`` in every scene; a rerun resumes the CSVs. ``analyse`` reads the CSVs
-and writes ``RESULTS/report.md`` (per-spec summaries, the rliable tables: IQM, mean, median, optimality gap,
+(``--planners``) over ``--planner-seeds`` run seeds into ``SCENE_planners.csv``, and every trained model's best
+checkpoint (``ALGO:DIR/..._SCENE_sS.best.zip``) in the scene it was trained in, plus ``--extra-models`` in every
+scene, into ``SCENE.csv``; a rerun resumes the CSVs. ``analyse`` reads the CSVs
+and writes ``--report`` (per-spec summaries, the rliable tables: IQM, mean, median, optimality gap,
 probability of improvement, with stratified-bootstrap 95% intervals over runs) and the figures (performance
 profiles; learning curves with bands over seeds).
 """
@@ -35,6 +37,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from agv_aco.plain import write_text_atomic  # noqa: E402
 from envs.rl.config import TEST_SEED_BASE  # noqa: E402
 
 SCENES = ("static", "dynamic")
@@ -112,33 +115,59 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+def _evaluate_command(specs: list[str], scene: str, out: Path, summary: Path, seeds_per_map: int,
+                      args: argparse.Namespace) -> list[str]:
+    cmd = ["agv-aco", "evaluate", "--planners", ",".join(specs), "--maps", str(args.maps), "--size", str(args.size),
+           "--density", str(args.density), "--seed", str(TEST_SEED_BASE), "--workers", str(args.workers),
+           "--out", str(out), "--summary", str(summary), "--quiet"]
+    if seeds_per_map > 1:
+        cmd += ["--seeds-per-map", str(seeds_per_map)]
+    if scene == "dynamic":
+        cmd += ["--dynamic", str(args.dynamic)]
+    return cmd
+
+
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    """One ``agv-aco evaluate`` per scene: planners, the scene's best checkpoints, the extra models."""
+    """Per scene: the planners over ``--planner-seeds`` run seeds (``SCENE_planners.csv``), then every best
+    checkpoint of the scene and the extra models, one run seed (``SCENE.csv``)."""
     args.results.mkdir(parents=True, exist_ok=True)
     code = 0
     for scene in args.scenes:
         models = sorted(args.out_dir.glob(f"*_{scene}_s*.best.zip"))
-        specs = [s for s in args.planners.split(",") if s]
-        specs += [f"{m.name.split('_')[0]}:{_rel(m)}" for m in models]
+        specs = [f"{m.name.split('_')[0]}:{_rel(m)}" for m in models]
         specs += [f"{json.loads(Path(m).with_suffix('.json').read_text())['config'].get('algo', 'ppo')}:{_rel(m)}"
                   for m in args.extra_models]
-        cmd = ["agv-aco", "evaluate", "--planners", ",".join(specs), "--maps", str(args.maps), "--size", str(args.size),
-               "--density", str(args.density), "--seed", str(TEST_SEED_BASE), "--workers", str(args.workers),
-               "--out", str(args.results / f"{scene}.csv"), "--summary", str(args.results / f"{scene}_summary.md"),
-               "--quiet"]
-        if scene == "dynamic":
-            cmd += ["--dynamic", str(args.dynamic)]
-        print(" ".join(cmd), flush=True)
-        t0 = time.perf_counter()
-        r = subprocess.run(cmd)
-        # the sweep's workers are not this process's children (forkserver), so their CPU is summed from the rows:
-        # each run's wall_time_s, measured in a one-threaded worker
-        with (args.results / f"{scene}.csv").open(newline="") as fh:
-            run_s = sum(float(row["wall_time_s"]) for row in csv.DictReader(fh) if row["wall_time_s"] not in ("", "nan"))
-        print(json.dumps({"scene": scene, "wall_s": round(time.perf_counter() - t0, 1), "sum_run_s": round(run_s, 1)}),
-              flush=True)
-        code = code or r.returncode
+        planners = [s for s in args.planners.split(",") if s]
+        jobs = [(planners, args.results / f"{scene}_planners.csv", args.results / f"{scene}_planners_summary.md",
+                 args.planner_seeds), (specs, args.results / f"{scene}.csv", args.results / f"{scene}_summary.md", 1)]
+        for (job_specs, out, summary, seeds), part in zip(jobs, ("planners", "models"), strict=True):
+            if not job_specs or args.part not in (part, "both"):
+                continue
+            cmd = _evaluate_command(job_specs, scene, out, summary, seeds, args)
+            print(" ".join(cmd), flush=True)
+            t0 = time.perf_counter()
+            r = subprocess.run(cmd)
+            # the sweep's workers are not this process's children (forkserver), so their CPU is summed from the
+            # rows: each run's wall_time_s, measured in a one-threaded worker
+            with out.open(newline="") as fh:
+                run_s = sum(float(row["wall_time_s"]) for row in csv.DictReader(fh)
+                            if row["wall_time_s"] not in ("", "nan"))
+            print(json.dumps({"scene": scene, "csv": str(out), "wall_s": round(time.perf_counter() - t0, 1),
+                              "sum_run_s": round(run_s, 1)}), flush=True)
+            code = code or r.returncode
     return code
+
+
+def scene_rows(results: Path, scene: str) -> list[dict[str, str]]:
+    """A scene's evaluate rows: the planners from ``SCENE_planners.csv`` when it exists (their run seeds), else
+    from ``SCENE.csv`` (one seed, the first protocol run), and every model row from ``SCENE.csv``."""
+    from envs.rl import stats
+
+    main = stats.read_rows([results / f"{scene}.csv"])
+    planners_csv = results / f"{scene}_planners.csv"
+    if not planners_csv.exists():
+        return main
+    return stats.read_rows([planners_csv]) + [r for r in main if r["planner"].startswith(("ppo:", "sac:"))]
 
 
 def _rel(p: Path) -> str:
@@ -173,22 +202,75 @@ def protocol_label(planner: str, seed: int | str) -> tuple[str, str]:
     return algo, run
 
 
+_PER_RUN: tuple[tuple[str, str], ...] = (
+    ("success", "success %"), ("clean", "clean success %"), ("static", "runs with a static collision %"),
+    ("dynamic", "runs with a dynamic collision %"), ("time", "time to goal s (ok)"))
+
+
+def _run_values(rows: list[dict[str, str]]) -> dict[str, float]:
+    """One run's rates over its maps (in %) and its mean time to goal over the successful runs (s)."""
+    def num(v: str) -> float:
+        return float(v) if v not in ("", "nan", None) else 0.0
+
+    ok = [r for r in rows if r["success"].strip().lower() in ("true", "1")]
+    return {"success": 100 * len(ok) / len(rows),
+            "clean": 100 * sum(num(r["collisions"]) == 0 for r in ok) / len(rows),
+            "static": 100 * sum(num(r["static_collisions"]) >= 1 for r in rows) / len(rows),
+            "dynamic": 100 * sum(num(r["dynamic_collisions"]) >= 1 for r in rows) / len(rows),
+            "time": float(np.mean([float(r["time_to_goal_s"]) for r in ok])) if ok else float("nan")}
+
+
+def per_algorithm_markdown(tasks: dict[str, list[dict[str, str]]]) -> str:
+    """Per scene and algorithm: each column's mean over runs with the range over runs [min, max]."""
+    lines = []
+    for scene, rows in tasks.items():
+        by: dict[str, dict[str, list[dict[str, str]]]] = {}
+        for r in rows:
+            algo, run = protocol_label(r["planner"], r["seed"])
+            by.setdefault(algo, {}).setdefault(run, []).append(r)
+        lines += [f"**{scene} scene**\n", "| algorithm | runs x maps | " + " | ".join(h for _, h in _PER_RUN) + " |",
+                  "|---|---:|" + "---:|" * len(_PER_RUN)]
+        for algo, runs in by.items():
+            vals = [_run_values(rs) for rs in runs.values()]
+            maps = {len(rs) for rs in runs.values()}
+            cells = []
+            for key, _ in _PER_RUN:
+                v = np.array([x[key] for x in vals])
+                v = v[np.isfinite(v)]
+                if not v.size:
+                    cells.append("n/a")
+                elif len(vals) == 1:
+                    cells.append(f"{v[0]:.1f}")
+                else:
+                    cells.append(f"{v.mean():.1f} [{v.min():.1f}, {v.max():.1f}]")
+            lines.append(f"| `{algo}` | {len(vals)} x {'/'.join(map(str, sorted(maps)))} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
 def cmd_analyse(args: argparse.Namespace) -> int:
     """rliable tables, per-spec summaries, the profile and learning-curve figures."""
     from envs.eval.store import read_records
     from envs.eval.summary import summarize, summary_markdown
     from envs.rl import stats
 
-    tasks = {scene: stats.read_rows([args.results / f"{scene}.csv"]) for scene in args.scenes}
-    out = [f"# RL protocol report\n\nFrom `python scripts/rl_protocol.py analyse` over {', '.join(tasks)} "
-           f"({', '.join(str(args.results / f'{s}.csv') for s in tasks)}).\n"]
+    tasks = {scene: scene_rows(args.results, scene) for scene in args.scenes}
+    csvs = [_rel(p) for s in tasks for p in (args.results / f"{s}_planners.csv", args.results / f"{s}.csv") if p.exists()]
+    out = [f"# RL protocol report\n\nGenerated by `python scripts/rl_protocol.py analyse` (do not edit) over the "
+           f"scenes {', '.join(tasks)} from {', '.join(f'`{c}`' for c in csvs)}.\n"]
     cols = [("planner", "spec"), ("runs", "runs"), ("success", "success"), ("clean", "clean success"),
             ("collision_rate", "collision rate"), ("static_collision_rate", "static collision"),
             ("dynamic_collision_rate", "dynamic collision"), ("time_to_goal_s", "time to goal s (ok)"),
             ("stuck_rate", "stuck")]
+    out.append("## Per algorithm: mean over runs [min, max over runs]\n\nA run is a training seed (a learned policy) or "
+               "a run seed (a planner); its value is its rate over the scene's maps, or its mean time to goal over "
+               "its successful runs.\n\n" + per_algorithm_markdown(tasks))
     for scene in tasks:
         recs = read_records(args.results / f"{scene}.csv")
-        out.append(f"## Per spec: {scene} scene (Wilson / t 95% intervals over maps)\n\n"
+        if (args.results / f"{scene}_planners.csv").exists():
+            recs = read_records(args.results / f"{scene}_planners.csv") + [
+                r for r in recs if r.planner.startswith(("ppo:", "sac:"))]
+        out.append(f"## Per spec: {scene} scene (Wilson / t 95% intervals over maps and run seeds)\n\n"
                    f"{summary_markdown(summarize(recs), cols)}\n")
     pairs_of = []
     for metric in args.metrics:
@@ -207,11 +289,11 @@ def cmd_analyse(args: argparse.Namespace) -> int:
         pairs_of.append((metric, scores))
     runs = {a: m[:, 0].size for a, m in pairs_of[0][1].items()}
     out.append("Runs per algorithm: " + ", ".join(f"`{a}` {n}" for a, n in runs.items()) + ".\n")
-    report = args.results / "report.md"
-    report.write_text("\n".join(out))
+    report = args.report
+    write_text_atomic(report, "\n".join(out))
     print("\n".join(out))
     plot_profiles(pairs_of[0][1], pairs_of[0][0], args.profile_figure, args.reps)
-    plot_curves(args.out_dir, args.curves_figure)
+    plot_curves([args.out_dir, *args.curve_dirs], args.curves_figure)
     return 0
 
 
@@ -240,32 +322,35 @@ def plot_profiles(scores: dict[str, np.ndarray], metric: str, out: Path, reps: i
     plt.close(fig)
 
 
-def plot_curves(out_dir: Path, out: Path) -> None:
-    """Held-out clean-success learning curves per (algo, scene): mean over seeds, band from min to max."""
+def plot_curves(out_dirs: list[Path], out: Path) -> None:
+    """Held-out clean-success learning curves per (algo, obs, budget) and scene: mean over seeds, band min to max."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), sharey=True)
     for ax, scene in zip(axes, SCENES, strict=True):
-        for algo, obs in ((a, o) for o in OBS for a in ("ppo", "sac")):
-            logs = sorted(out_dir.glob(f"{_model(out_dir, algo, scene, 0, obs).name[:-5]}*.csv"))
-            curves = []
-            for p in logs:
-                rows = [r for r in csv.DictReader(p.open()) if r["eval_clean_success_rate"] not in ("", None)]
-                curves.append({int(r["timesteps"]): 100 * float(r["eval_clean_success_rate"]) for r in rows})
-            if not curves:
-                continue
-            steps = sorted(set.intersection(*(set(c) for c in curves)))
-            y = np.array([[c[t] for t in steps] for c in curves])
-            (line,) = ax.plot(steps, y.mean(0), marker="o", ms=3, label=f"{algo} {obs} ({len(curves)} seeds)")
-            ax.fill_between(steps, y.min(0), y.max(0), color=line.get_color(), alpha=0.2)
+        for out_dir in out_dirs:
+            for algo, obs in ((a, o) for o in OBS for a in ("ppo", "sac")):
+                logs = sorted(out_dir.glob(f"{_model(out_dir, algo, scene, 0, obs).name[:-5]}*.csv"))
+                curves = []
+                for p in logs:
+                    rows = [r for r in csv.DictReader(p.open()) if r["eval_clean_success_rate"] not in ("", None)]
+                    curves.append({int(r["timesteps"]): 100 * float(r["eval_clean_success_rate"]) for r in rows})
+                if not curves:
+                    continue
+                steps = sorted(set.intersection(*(set(c) for c in curves)))
+                y = np.array([[c[t] for t in steps] for c in curves])
+                label = f"{algo} {obs} {_budget(str(logs[0].with_suffix('.zip')))} ({len(curves)} seeds)"
+                (line,) = ax.plot(steps, y.mean(0), marker="o", ms=3, label=label)
+                ax.fill_between(steps, y.min(0), y.max(0), color=line.get_color(), alpha=0.2)
         ax.set_title(f"{scene} scene: held-out clean success % (10 validation maps)", fontsize=9)
         ax.set_xlabel("timesteps")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=7)
     axes[0].set_ylim(-3, 103)
+    axes[0].set_ylabel("mean over seeds; band: min to max")
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)
@@ -293,6 +378,9 @@ def main(argv: list[str] | None = None) -> int:
     e = sub.add_parser("evaluate", parents=[common])
     e.add_argument("--planners", default="astar,aco-improved,aco-improved:local=dwa,aco-improved:local=window")
     e.add_argument("--extra-models", nargs="*", type=Path, default=[], help="more models, evaluated in every scene")
+    e.add_argument("--planner-seeds", type=int, default=5, help="run seeds per map for the planners (default 5)")
+    e.add_argument("--part", choices=("planners", "models", "both"), default="both",
+                   help="evaluate only the planners or only the models (default both)")
     e.add_argument("--maps", type=int, default=100)
     e.add_argument("--size", type=int, default=20)
     e.add_argument("--density", type=float, default=0.2)
@@ -301,6 +389,8 @@ def main(argv: list[str] | None = None) -> int:
     a = sub.add_parser("analyse", parents=[common])
     a.add_argument("--metrics", nargs="+", default=["clean_success", "success", "collision_free"])
     a.add_argument("--reps", type=int, default=2000, help="bootstrap resamples")
+    a.add_argument("--curve-dirs", nargs="*", type=Path, default=[], help="more model folders for the curves figure")
+    a.add_argument("--report", type=Path, default=ROOT / "docs" / "rl_protocol_report.md", help="the report (markdown)")
     a.add_argument("--profile-figure", type=Path, default=ROOT / "docs" / "images" / "rl_profiles.png")
     a.add_argument("--curves-figure", type=Path, default=ROOT / "docs" / "images" / "rl_protocol_curves.png")
     a.set_defaults(func=cmd_analyse)

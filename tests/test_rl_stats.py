@@ -141,3 +141,35 @@ def test_protocol_commands_and_labels(tmp_path):
         "sac goal 70500 (last ckpt, trained static)", "1")
     assert proto.protocol_label("ppo:models/ppo_waypoints_s1.zip", 0) == ("ppo:models/ppo_waypoints_s*.zip", "1")
     assert proto.protocol_label("astar:local=dwa", 3) == ("astar:local=dwa", "3")
+
+
+def test_protocol_per_algorithm_table_and_planner_rows(tmp_path):
+    proto = _protocol()
+    base = {c: "" for c in COLUMNS}
+
+    def row(planner, seed, success, collisions, static, dynamic, t):
+        return {**base, "map_id": "m", "planner": planner, "seed": str(seed), "success": success,
+                "collisions": str(collisions), "static_collisions": str(static), "dynamic_collisions": str(dynamic),
+                "time_to_goal_s": str(t)}
+
+    rows = [row("astar", 0, "true", 0, 0, 0, 50.0), row("astar", 1, "true", 1, 0, 1, 52.0),
+            row("ppo:m/ppo_goal_static_s3.best.zip", 0, "false", 2, 2, 0, "nan")]
+    table = proto.per_algorithm_markdown({"static": rows})
+    astar = next(line for line in table.splitlines() if line.startswith("| `astar`"))
+    # two runs: success 100 and 100, clean 100 and 0, dynamic collision 0 and 100, time 50 and 52
+    assert ("| 2 x 1 | 100.0 [100.0, 100.0] | 50.0 [0.0, 100.0] | 0.0 [0.0, 0.0] | 50.0 [0.0, 100.0] | "
+            "51.0 [50.0, 52.0] |") in astar
+    ppo = next(line for line in table.splitlines() if "ppo goal" in line)
+    assert ppo.endswith("| 1 x 1 | 0.0 | 0.0 | 100.0 | 0.0 | n/a |")
+    # planner rows come from SCENE_planners.csv when it exists; model rows from SCENE.csv
+    header = ",".join(COLUMNS)
+
+    def write(path, rs):
+        path.write_text(header + "\n" + "\n".join(",".join(r[c] for c in COLUMNS) for r in rs) + "\n")
+
+    write(tmp_path / "static.csv", rows)
+    assert len(proto.scene_rows(tmp_path, "static")) == 3
+    write(tmp_path / "static_planners.csv", [row("astar", s, "true", 0, 0, 0, 49.0) for s in range(5)])
+    got = proto.scene_rows(tmp_path, "static")
+    assert sorted(r["seed"] for r in got if r["planner"] == "astar") == ["0", "1", "2", "3", "4"]
+    assert sum(r["planner"].startswith("ppo:") for r in got) == 1
