@@ -185,14 +185,12 @@ def plus_ants(tau, tstamp, powk, it, tmin, etab, meta, steplen, offs, pad, start
                         v = tau[cur, k] * f
                         tau[cur, k] = v if v > tmin else tmin
                     tstamp[cur] = upto
-                for k in range(8):
-                    if (bits >> k) & 1:
-                        if alpha == 1.0:
-                            wcache[base + k] = tau[cur, k] * etab[cur, k]
-                        else:
-                            wcache[base + k] = tau[cur, k] ** alpha * etab[cur, k]
-                    else:
-                        wcache[base + k] = 0.0
+                if alpha == 1.0:  # eta^beta is 0 on a forbidden move, so is its weight: no branch per direction
+                    for k in range(8):
+                        wcache[base + k] = tau[cur, k] * etab[cur, k]
+                else:
+                    for k in range(8):
+                        wcache[base + k] = tau[cur, k] ** alpha * etab[cur, k]
                 wstamp[cur] = it
             nxt = -1
             gd = (mt >> 8) - 1
@@ -315,7 +313,8 @@ def _setup(grid: GridMap, d: np.ndarray, start: Cell, goal: Cell, c: PlusConfig,
 
     def make():
         eta = heuristic_matrix(grid, d, start, goal, c.heuristic, c.omega, c.lam)
-        etab = np.ascontiguousarray(eta ** c.beta) if c.beta != 1.0 else np.ascontiguousarray(eta)
+        # 0 on every forbidden move whatever beta (0 ** 0 is 1): the ant kernel relies on it
+        etab = np.ascontiguousarray(np.where(np.isfinite(d), eta ** c.beta, 0.0))
         allowed = np.isfinite(d)
         if c.init_pheromone:
             t6, info = initial_pheromone(grid, d, start, goal, c.sigma)
