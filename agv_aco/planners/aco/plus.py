@@ -129,7 +129,7 @@ def plus_ants(tau, tstamp, powk, it, tmin, etab, meta, steplen, offs, pad, start
       (= width + 1) cells on both sides;
     * the tabu list is a bit set (uint64 words, all zero between ants: 8 kB at 256x256, in the L1
       cache where an int32 mark per cell is not), cleared after each ant from ``marked``, the cells it
-      set; the candidate test has no branch;
+      set; the candidate test has no branch, and the candidates are only counted when every weight is 0;
     * ``wcache`` (flat float32, 8 per cell) holds tau^alpha * eta^beta, computed at a cell's first
       visit in an iteration; unsigned indices spare numba's negative-index checks.
 
@@ -197,21 +197,12 @@ def plus_ants(tau, tstamp, powk, it, tmin, etab, meta, steplen, offs, pad, start
             if goal_greedy and gd >= 0:
                 nxt = gd
             else:
-                count = 0
+                # a forbidden move has weight 0 (eta^beta is 0 there), so only the tabu bit masks a weight;
+                # the candidates are counted only when every weight is 0 (all taboo, or underflowed)
                 for k in range(8):
                     tj = cur + uoffs[k]
                     vis = (tabu[tj >> six] >> (tj & m63)) & one
-                    cand = ((bits >> k) & 1) & (1 - vis)
-                    w[k] = wcache[base + k] if cand else np.float32(0.0)
-                    count += cand
-                if count == 0:
-                    if backtrack and steps > 1:
-                        steps -= 1
-                        length -= steplen[cur_dirs[steps - 1]]
-                        cur = np.uint64(cur_path[steps - 1])
-                        backtracks += 1
-                        continue
-                    break
+                    w[k] = wcache[base + k] if vis == 0 else np.float32(0.0)
                 total = ((w[0] + w[1]) + (w[2] + w[3])) + ((w[4] + w[5]) + (w[6] + w[7]))
                 if total > 0.0:
                     r = np.float32(np.random.random()) * total
@@ -223,7 +214,20 @@ def plus_ants(tau, tstamp, powk, it, tmin, etab, meta, steplen, offs, pad, start
                             if acc > r:
                                 break
                 else:
-                    pick = int(np.random.random() * count)
+                    count = 0
+                    for k in range(8):
+                        tj = cur + uoffs[k]
+                        if ((bits >> k) & 1) and ((tabu[tj >> six] >> (tj & m63)) & one) == 0:
+                            count += 1
+                    if count == 0:
+                        if backtrack and steps > 1:
+                            steps -= 1
+                            length -= steplen[cur_dirs[steps - 1]]
+                            cur = np.uint64(cur_path[steps - 1])
+                            backtracks += 1
+                            continue
+                        break
+                    pick = int(np.random.random() * count)  # every candidate's weight underflowed: uniform
                     for k in range(8):
                         tj = cur + uoffs[k]
                         if ((bits >> k) & 1) and ((tabu[tj >> six] >> (tj & m63)) & one) == 0:
