@@ -208,8 +208,9 @@ def movingai(args, csv_rows: list[dict], summary: dict) -> None:
 
 def ablation(args, csv_rows: list[dict], summary: dict) -> None:
     print(f"\n## ablation of aco-plus ({args.maps} maps x {args.seeds} seeds; maze: 10 rows x {args.seeds} seeds)")
-    print("| variant | random 128 gap % (found) | random 256 gap % (found) | maze-32-32-2 gap % (found) | time median s (256) |")
-    print("|---|---|---|---|---|")
+    print("| variant | random 128 gap % (found) | random 256 gap % (found) | maze-32-32-2 gap % (found) | time median s (256) "
+          "| time median s (maze) | ant steps per run (maze) |")
+    print("|---|---|---|---|---|---|---|")
     cases = []
     for size in (128, 256):
         for m in range(args.maps):
@@ -226,7 +227,7 @@ def ablation(args, csv_rows: list[dict], summary: dict) -> None:
     variants = [(name, ch) for name, ch in PLUS_ABLATION.items()] + [("improved (reference)", None),
                                                                     ("local search alone (no ants)", "ls")]
     for label, changes in variants:
-        cells, t256 = [], []
+        cells, t256, maze = [], [], ["-", "-"]
         for g in groups:
             rows = []
             for c in (c for c in cases if c[0] == g):
@@ -248,7 +249,10 @@ def ablation(args, csv_rows: list[dict], summary: dict) -> None:
             cells.append(f"{sm['gap_mean']:.2f} ({sm['found']}/{sm['runs']})")
             if g == "random256":
                 t256.append(sm["time_median_s"])
-        print(f"| {label} | " + " | ".join(cells) + f" | {t256[0]:.3f} |", flush=True)
+            if g == "maze32" and rows:
+                steps = [r["ant_steps"] for r in rows if r.get("ant_steps") not in (None, "")]
+                maze = [f"{sm['time_median_s']:.4f}", f"{statistics.mean(steps):,.0f}" if steps else "-"]
+        print(f"| {label} | " + " | ".join(cells) + f" | {t256[0]:.3f} | {maze[0]} | {maze[1]} |", flush=True)
 
 
 def ns_per_step(args, summary: dict) -> None:
