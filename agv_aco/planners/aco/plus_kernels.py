@@ -86,13 +86,7 @@ def plus_ants(tau, tstamp, powk, it, tmin, etab, meta, steplen, offs, pad, start
             mt = meta[cur]
             bits = mt & 255
             if wstamp[cur] != it:
-                dt = upto - tstamp[cur]
-                if dt > 0:
-                    f = powk[dt]
-                    for k in range(8):
-                        v = tau[cur, k] * f
-                        tau[cur, k] = v if v > tmin else tmin
-                    tstamp[cur] = upto
+                _refresh(tau, tstamp, cur, upto, powk, tmin)
                 if alpha == 1.0:  # eta^beta is 0 on a forbidden move, so is its weight: no branch per direction
                     for k in range(8):
                         wcache[base + k] = tau[cur, k] * etab[cur, k]
