@@ -19,6 +19,8 @@ import math
 import numba
 import numpy as np
 
+from agv_aco.core.footprint import rect_corners
+
 
 @numba.njit(cache=True)
 def _ray(occ: np.ndarray, l: float, x: float, y: float, dx: float, dy: float, max_range: float) -> float:
@@ -193,7 +195,7 @@ def footprint_clearance(occ: np.ndarray, l: float, x: float, y: float, heading: 
     h, w = occ.shape
     ux, uy = math.cos(heading), math.sin(heading)
     hl, hw = 0.5 * length, 0.5 * width
-    cx, cy = _rect_corners(x, y, ux, uy, hl, hw)
+    cx, cy = rect_corners(x, y, ux, uy, hl, hw)
     best = np.inf
     for k in range(4):  # walls
         best = min(best, cx[k], w * l - cx[k], cy[k], h * l - cy[k])
@@ -228,18 +230,6 @@ def footprint_clearance(occ: np.ndarray, l: float, x: float, y: float, heading: 
 
 
 @numba.njit(cache=True)
-def _rect_corners(x: float, y: float, ux: float, uy: float, hl: float, hw: float) -> tuple[np.ndarray, np.ndarray]:
-    cx = np.empty(4)
-    cy = np.empty(4)
-    for k in range(4):
-        sl = hl if k == 0 or k == 3 else -hl
-        sw = hw if k < 2 else -hw
-        cx[k] = x + sl * ux - sw * uy
-        cy[k] = y + sl * uy + sw * ux
-    return cx, cy
-
-
-@numba.njit(cache=True)
 def _point_rect_dist(px: float, py: float, x: float, y: float, ux: float, uy: float, hl: float, hw: float) -> float:
     dx, dy = px - x, py - y
     a, b = abs(ux * dx + uy * dy), abs(-uy * dx + ux * dy)
@@ -251,8 +241,8 @@ def _point_rect_dist(px: float, py: float, x: float, y: float, ux: float, uy: fl
 def _rect_rect_dist(x1: float, y1: float, u1x: float, u1y: float, hl1: float, hw1: float,
                     x2: float, y2: float, u2x: float, u2y: float, hl2: float, hw2: float) -> float:
     """Distance between two rotated rectangles (0 when they overlap), by separating axes then corner-edge distances."""
-    c1x, c1y = _rect_corners(x1, y1, u1x, u1y, hl1, hw1)
-    c2x, c2y = _rect_corners(x2, y2, u2x, u2y, hl2, hw2)
+    c1x, c1y = rect_corners(x1, y1, u1x, u1y, hl1, hw1)
+    c2x, c2y = rect_corners(x2, y2, u2x, u2y, hl2, hw2)
     separated = False
     for axis in range(4):
         if axis == 0:

@@ -248,6 +248,29 @@ def per_algorithm_markdown(tasks: dict[str, list[dict[str, str]]]) -> str:
     return "\n".join(lines)
 
 
+def cpu_markdown(out_dirs: list[Path]) -> str:
+    """The CPU time of every training recorded in the folders' ``protocol.json``, per (algorithm, observation,
+    scene, budget): seeds, CPU s per run (min-max), mean CPU min, ms per step, best-checkpoint steps per seed."""
+    groups: dict[tuple, list[dict]] = {}
+    for out_dir in out_dirs:
+        log = out_dir / "protocol.json"
+        for r in json.loads(log.read_text())["runs"] if log.is_file() else []:
+            key = (r["algo"].upper(), r.get("obs", "waypoints"), r["scene"], r["timesteps"], _rel(out_dir))
+            groups.setdefault(key, []).append(r)
+    lines = ["| algorithm | observation | scene | timesteps | folder | seeds | CPU s per run (min-max) | mean CPU min "
+             "| ms CPU per step | best checkpoint at (steps, per seed) |", "|---|---|---|---:|---|---|---:|---:|---:|---|"]
+    total = 0.0
+    for (algo, obs, scene, steps, folder), runs in sorted(groups.items()):
+        runs = sorted(runs, key=lambda r: r["seed"])
+        cpu = [r["cpu_s"] for r in runs]
+        total += sum(r["process_cpu_s"] for r in runs)
+        lines.append(f"| {algo} | {obs} | {scene} | {steps:,} | `{folder}` | {', '.join(str(r['seed']) for r in runs)} "
+                     f"| {min(cpu):.0f}-{max(cpu):.0f} | {np.mean(cpu) / 60:.2f} | {1000 * np.mean(cpu) / steps:.2f} "
+                     f"| {', '.join(str(r['best_eval']['timesteps']) for r in runs)} |")
+    n = sum(len(v) for v in groups.values())
+    return "\n".join(lines) + f"\n\n{n} trainings: {total / 60:.1f} CPU minutes (process CPU, imports included).\n"
+
+
 def cmd_analyse(args: argparse.Namespace) -> int:
     """rliable tables, per-spec summaries, the profile and learning-curve figures."""
     from envs.eval.store import read_records
@@ -289,6 +312,8 @@ def cmd_analyse(args: argparse.Namespace) -> int:
         pairs_of.append((metric, scores))
     runs = {a: m[:, 0].size for a, m in pairs_of[0][1].items()}
     out.append("Runs per algorithm: " + ", ".join(f"`{a}` {n}" for a, n in runs.items()) + ".\n")
+    out.append("## CPU time per training (`cpu_s` of `train`; from the folders' protocol.json)\n\n"
+               + cpu_markdown([args.out_dir, *args.curve_dirs]))
     report = args.report
     write_text_atomic(report, "\n".join(out))
     print("\n".join(out))

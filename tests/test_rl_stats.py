@@ -173,3 +173,15 @@ def test_protocol_per_algorithm_table_and_planner_rows(tmp_path):
     got = proto.scene_rows(tmp_path, "static")
     assert sorted(r["seed"] for r in got if r["planner"] == "astar") == ["0", "1", "2", "3", "4"]
     assert sum(r["planner"].startswith("ppo:") for r in got) == 1
+
+
+def test_protocol_cpu_table_from_protocol_json(tmp_path):
+    proto = _protocol()
+    run = {"algo": "sac", "obs": "goal", "scene": "static", "timesteps": 70_000, "best_eval": {"timesteps": 30_000}}
+    runs = [{**run, "seed": 1, "cpu_s": 120.0, "process_cpu_s": 124.0},
+            {**run, "seed": 0, "cpu_s": 110.0, "process_cpu_s": 116.0}]
+    (tmp_path / "protocol.json").write_text(json.dumps({"runs": runs}))
+    table = proto.cpu_markdown([tmp_path, tmp_path / "missing"])
+    row = next(line for line in table.splitlines() if line.startswith("| SAC"))
+    assert "| 0, 1 | 110-120 | 1.92 | 1.64 | 30000, 30000 |" in row
+    assert table.rstrip().endswith("2 trainings: 4.0 CPU minutes (process CPU, imports included).")

@@ -82,8 +82,9 @@ def _point_rect(px, py, cx, cy, ux, uy, a, b):
 
 
 @numba.njit(cache=True)
-def rect_box_distance(cx, cy, ux, uy, a, b, x0, y0, x1, y1):
-    """Exact distance between a rotated rectangle and an axis-aligned box [x0, x1] x [y0, y1] (0 if they meet)."""
+def rect_corners(cx, cy, ux, uy, a, b):
+    """The 4 corners (x array, y array) of the rectangle centred (cx, cy) with axis (ux, uy), half sizes a along and
+    b across, in the order front-left, rear-left, rear-right, front-right."""
     vx = np.empty(4)
     vy = np.empty(4)
     for k in range(4):
@@ -91,6 +92,13 @@ def rect_box_distance(cx, cy, ux, uy, a, b, x0, y0, x1, y1):
         sb = b if k < 2 else -b
         vx[k] = cx + sa * ux - sb * uy
         vy[k] = cy + sa * uy + sb * ux
+    return vx, vy
+
+
+@numba.njit(cache=True)
+def rect_box_distance(cx, cy, ux, uy, a, b, x0, y0, x1, y1):
+    """Exact distance between a rotated rectangle and an axis-aligned box [x0, x1] x [y0, y1] (0 if they meet)."""
+    vx, vy = rect_corners(cx, cy, ux, uy, a, b)
     # separating axes: x, y, u, n
     sep = vx.min() > x1 or vx.max() < x0 or vy.min() > y1 or vy.max() < y0
     if not sep:

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from agv_aco.core.grid import GridMap
+from agv_aco.specs import parse_options
 from agv_aco.validate import Int, check_fields, option
 
 #: the largest side a generated warehouse may have (cells)
@@ -92,20 +93,13 @@ def warehouse(shelf_length: int = 5, shelf_depth: int = 1, shelf_rows: int = 4, 
 
 def parse_warehouse(text: str) -> WarehouseLayout:
     """``"shelf_rows=6,shelf_cols=4,aisle=2"`` -> a layout (the other parameters at their defaults)."""
+    given = parse_options([t for t in str(text).split(",") if t.strip()], "a warehouse parameter (KEY=VALUE)")
     params: dict[str, Any] = {}
-    for part in (t.strip() for t in str(text).split(",")):
-        if not part:
-            continue
-        key, eq, value = part.partition("=")
-        key = key.strip()
-        if not eq or not key:
-            raise ValueError(f"expected KEY=VALUE, got {part!r}")
-        if key in params:
-            raise ValueError(f"parameter {key!r} is given twice")
+    for key, value in given.items():
         try:
-            params[key] = int(value.strip())
+            params[key] = int(value)
         except ValueError:
-            raise ValueError(f"parameter {key}: expected an integer, got {value.strip()!r}") from None
+            raise ValueError(f"parameter {key}: expected an integer, got {value!r}") from None
     return warehouse_layout(**params)
 
 

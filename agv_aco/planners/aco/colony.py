@@ -27,7 +27,6 @@ from __future__ import annotations
 import copy
 import time
 from collections import OrderedDict
-from dataclasses import asdict
 from typing import Any
 
 import numpy as np
@@ -38,7 +37,15 @@ from agv_aco.core.metrics import path_problems
 from agv_aco.core.moves import move_matrix, neighbour_table
 from agv_aco.planners.aco.config import BASIC, AcoConfig
 from agv_aco.planners.aco.heuristics import GOAL_AWARE, heuristic_matrix
-from agv_aco.planners.aco.iterations import alpha_schedule, new_history, stable_iteration
+from agv_aco.planners.aco.iterations import (
+    alpha_schedule,
+    ant_buffers,
+    base_stats,
+    kernel_seed,
+    new_history,
+    no_run_stats,
+    run_stats,
+)
 from agv_aco.planners.aco.kernels import run_iteration, seed_rng
 from agv_aco.planners.aco.lattice import run_aco_lattice
 from agv_aco.planners.aco.pheromone import initial_pheromone
@@ -121,6 +128,15 @@ def setup_tables(grid: GridMap, d: np.ndarray, start: Cell, goal: Cell, c: AcoCo
     return cache[key]
 
 
+def unreachable_result(grid: GridMap, name: str, stats: dict[str, Any], start: Cell, goal: Cell, c: AcoConfig,
+                       t0: float) -> PlanResult:
+    """The result of a run whose goal no move sequence under ``c``'s rules reaches (no ant walks)."""
+    stats.update(no_run_stats(t0))
+    rules = "corner cutting" if c.corner_cutting else "the forbidden grid"
+    return make_result(grid, name, [], stats, reason=f"goal {tuple(goal)} is unreachable from start {tuple(start)} "
+                                                     f"under {rules}")
+
+
 def run_aco(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig = BASIC, seed: Any = None,
             name: str = "aco") -> PlanResult:
     """Run the ant colony under ``config``; the result carries per-iteration history and stats."""
@@ -129,23 +145,14 @@ def run_aco(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig = BASIC, s
     t0 = time.perf_counter()
     c = config
     check_resources(c, grid.height, grid.width)
-    rng = np.random.default_rng(seed)
-    kernel_seed = int(rng.integers(0, 2**31 - 1))
+    rng_seed = kernel_seed(seed)
     s, e = grid.index(start), grid.index(goal)
     d = move_matrix(grid, bool(c.corner_cutting), c.dead_corners, e)
     nb = neighbour_table(grid)
     n = grid.n_cells
-    stats: dict[str, Any] = {
-        "corner_cutting": bool(c.corner_cutting), "dead_corners": c.dead_corners, "heuristic": c.heuristic,
-        "seed": seed if seed is None or isinstance(seed, (int, np.integer)) else str(seed), "rng_seed": kernel_seed,
-        "config": asdict(c),
-    }
+    stats = base_stats(c, seed, rng_seed)
     if not reachable(d, nb, s, e):
-        stats.update(time_s=time.perf_counter() - t0, run_time_s=time.perf_counter() - t0, iterations_to_stable=0,
-                     time_to_stable_s=float("nan"), stuck_total=0, init_fallback=False)
-        rules = "corner cutting" if c.corner_cutting else "the forbidden grid"
-        return make_result(grid, name, [], stats,
-                           reason=f"goal {tuple(goal)} is unreachable from start {tuple(start)} under {rules}")
+        return unreachable_result(grid, name, stats, start, goal, c, t0)
     bounded = c.tau_min is not None
     tmin = float(c.tau_min) if bounded else 0.0
     tmax = float(c.tau_max) if bounded else np.inf
@@ -158,15 +165,11 @@ def run_aco(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig = BASIC, s
     wcache = np.zeros((n, 8))
     wstamp = np.zeros(n, dtype=np.int64)
     visit = np.zeros(n, dtype=np.int64)
-    paths = np.zeros((c.ants, n), dtype=np.int32)
-    dirs = np.zeros((c.ants, n), dtype=np.int8)
-    plen = np.zeros(c.ants, dtype=np.int64)
-    lengths = np.zeros(c.ants)
-    arrived = np.zeros(c.ants, dtype=np.bool_)
+    paths, dirs, plen, lengths, arrived = ant_buffers(c.ants, n)
     hist = new_history(n_it, alphas)
     best_len, best_path = np.inf, None
     ant_steps = 0
-    seed_rng(kernel_seed)
+    seed_rng(rng_seed)
     t_setup = time.perf_counter()
     for it in range(n_it):
         arr, stuck, b_ant, b_len, sum_len, backs = run_iteration(
@@ -184,16 +187,7 @@ def run_aco(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig = BASIC, s
         hist["stuck"][it] = stuck
         hist["best_so_far"][it] = best_len
         hist["elapsed_s"][it] = time.perf_counter() - t0
-    t_end = time.perf_counter()
-    stable = stable_iteration(hist["best_so_far"])
-    stats.update(
-        time_s=t_end - t0, run_time_s=t_end - t0, setup_time_s=t_setup - t0,
-        iterations_to_stable=stable,
-        time_to_stable_s=float(hist["elapsed_s"][stable - 1]) if stable else float("nan"),
-        stuck_total=int(hist["stuck"].sum()), backtracks_total=int(hist["backtracks"].sum()),
-        arrivals_total=int(hist["arrivals"].sum()), ant_steps=ant_steps,
-        ants=c.ants, iterations=n_it,
-    )
+    stats.update(run_stats(hist, t0, t_setup, time.perf_counter()), ant_steps=ant_steps, ants=c.ants, iterations=n_it)
     if best_path is None:
         return make_result(grid, name, [], stats, history=hist,
                            reason=f"no ant reached the goal in {n_it} iterations of {c.ants} ants "

@@ -18,6 +18,51 @@ def seed_rng(seed: int) -> None:
 
 
 @numba.njit(cache=True)
+def update_pheromone(tau, wstamp, iter_id, rho, q, bounded, tau_min, tau_max, ants, paths, dirs, plen, lengths, arrived):
+    """Eqs. 3-5 (evaporate every edge, Q/L_k on each arrived ant's edges), then the MAX-MIN clip when ``bounded``,
+    fused into one pass over the edges; ``wstamp`` (the per-iteration weight-cache stamps) marks the deposit cells."""
+    # pheromone update: eqs. 3-5, then the MAX-MIN bounds, in one pass over the edges. The cells an
+    # arrived ant deposits on are marked first (wstamp = -iter_id: the weight cache is per iteration,
+    # so this changes nothing the ants read); every other cell is evaporated and clipped at once, the
+    # marked ones evaporated, deposited on, then clipped: the same operations in the same order as
+    # evaporate-all, deposit, clip-all, so the numbers are bit-identical.
+    keep = 1.0 - rho
+    n = tau.shape[0]
+    if bounded:
+        for a in range(ants):
+            if arrived[a]:
+                for s in range(plen[a] - 1):
+                    wstamp[paths[a, s]] = -iter_id
+    for i in range(n):
+        if bounded and wstamp[i] != -iter_id:
+            for k in range(8):
+                v = tau[i, k] * keep
+                if v < tau_min:
+                    v = tau_min
+                elif v > tau_max:
+                    v = tau_max
+                tau[i, k] = v
+        else:
+            for k in range(8):
+                tau[i, k] *= keep
+    for a in range(ants):
+        if arrived[a]:
+            dep = q / lengths[a]
+            for s in range(plen[a] - 1):
+                tau[paths[a, s], dirs[a, s]] += dep
+    if bounded:
+        for a in range(ants):
+            if arrived[a]:
+                for s in range(plen[a] - 1):
+                    i = paths[a, s]
+                    for k in range(8):
+                        if tau[i, k] < tau_min:
+                            tau[i, k] = tau_min
+                        elif tau[i, k] > tau_max:
+                            tau[i, k] = tau_max
+
+
+@numba.njit(cache=True)
 def run_iteration(tau, etab, d, nb, start, goal, ants, alpha, goal_greedy, rho, q, bounded, tau_min, tau_max,
                   wcache, wstamp, iter_id, visit, visit_base, paths, dirs, plen, lengths, arrived, backtrack):
     """Let ``ants`` ants walk start -> goal (roulette over tau^alpha * eta^beta, tabu list), then update tau.
@@ -122,43 +167,5 @@ def run_iteration(tau, etab, d, nb, start, goal, ants, alpha, goal_greedy, rho, 
         else:
             lengths[a] = np.inf
             stuck += 1
-    # pheromone update: eqs. 3-5, then the MAX-MIN bounds, in one pass over the edges. The cells an
-    # arrived ant deposits on are marked first (wstamp = -iter_id: the weight cache is per iteration,
-    # so this changes nothing the ants read); every other cell is evaporated and clipped at once, the
-    # marked ones evaporated, deposited on, then clipped: the same operations in the same order as
-    # evaporate-all, deposit, clip-all, so the numbers are bit-identical.
-    keep = 1.0 - rho
-    n = tau.shape[0]
-    if bounded:
-        for a in range(ants):
-            if arrived[a]:
-                for s in range(plen[a] - 1):
-                    wstamp[paths[a, s]] = -iter_id
-    for i in range(n):
-        if bounded and wstamp[i] != -iter_id:
-            for k in range(8):
-                v = tau[i, k] * keep
-                if v < tau_min:
-                    v = tau_min
-                elif v > tau_max:
-                    v = tau_max
-                tau[i, k] = v
-        else:
-            for k in range(8):
-                tau[i, k] *= keep
-    for a in range(ants):
-        if arrived[a]:
-            dep = q / lengths[a]
-            for s in range(plen[a] - 1):
-                tau[paths[a, s], dirs[a, s]] += dep
-    if bounded:
-        for a in range(ants):
-            if arrived[a]:
-                for s in range(plen[a] - 1):
-                    i = paths[a, s]
-                    for k in range(8):
-                        if tau[i, k] < tau_min:
-                            tau[i, k] = tau_min
-                        elif tau[i, k] > tau_max:
-                            tau[i, k] = tau_max
+    update_pheromone(tau, wstamp, iter_id, rho, q, bounded, tau_min, tau_max, ants, paths, dirs, plen, lengths, arrived)
     return arrivals, stuck, best_ant, best_len, sum_len, backtracks

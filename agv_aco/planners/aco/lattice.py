@@ -15,7 +15,6 @@ ant's tour length, which sets its deposit Q / L, is its metres plus ``turn_cost`
 from __future__ import annotations
 
 import time
-from dataclasses import asdict
 from typing import Any
 
 import numba
@@ -26,8 +25,16 @@ from agv_aco.core.grid import Cell, GridMap
 from agv_aco.core.moves import move_matrix, neighbour_table
 from agv_aco.planners.aco.config import AcoConfig
 from agv_aco.planners.aco.heuristics import GOAL_AWARE, heuristic_matrix
-from agv_aco.planners.aco.iterations import alpha_schedule, new_history, stable_iteration
-from agv_aco.planners.aco.kernels import seed_rng
+from agv_aco.planners.aco.iterations import (
+    alpha_schedule,
+    ant_buffers,
+    base_stats,
+    kernel_seed,
+    new_history,
+    no_run_stats,
+    run_stats,
+)
+from agv_aco.planners.aco.kernels import seed_rng, update_pheromone
 from agv_aco.planners.aco.pheromone import initial_pheromone
 from agv_aco.planners.astar import SQRT2, _search_states, footprint_failure, footprint_moves, state_slots
 from agv_aco.planners.result import PlanResult, make_result
@@ -150,23 +157,7 @@ def run_iteration_states(tau, etab, d, nb, bits, turn_ok, start, goal, ants, alp
         else:
             lengths[a] = np.inf
             stuck += 1
-    keep = 1.0 - rho
-    n = tau.shape[0]
-    for i in range(n):
-        for k in range(8):
-            tau[i, k] *= keep
-    for a in range(ants):
-        if arrived[a]:
-            dep = q / lengths[a]
-            for s in range(plen[a] - 1):
-                tau[paths[a, s], dirs[a, s]] += dep
-    if bounded:
-        for i in range(n):
-            for k in range(8):
-                if tau[i, k] < tau_min:
-                    tau[i, k] = tau_min
-                elif tau[i, k] > tau_max:
-                    tau[i, k] = tau_max
+    update_pheromone(tau, wstamp, iter_id, rho, q, bounded, tau_min, tau_max, ants, paths, dirs, plen, lengths, arrived)
     return arrivals, stuck, best_ant, best_len, sum_len, backtracks
 
 
@@ -189,8 +180,7 @@ def run_aco_lattice(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig, s
     n = grid.n_cells
     _check_resources(c, n)
     fp = Footprint(float(c.footprint[0]), float(c.footprint[1]), float(c.margin))
-    rng = np.random.default_rng(seed)
-    kernel_seed = int(rng.integers(0, 2**31 - 1))
+    rng_seed = kernel_seed(seed)
     s, e = grid.index(start), grid.index(goal)
     d0 = move_matrix(grid, bool(c.corner_cutting), c.dead_corners, e)
     bits, turn_ok, t_pre = footprint_moves(grid, fp, d0, (bool(c.corner_cutting), c.dead_corners,
@@ -198,18 +188,13 @@ def run_aco_lattice(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig, s
     allowed = ((bits[:, None] >> np.arange(8, dtype=np.uint8)) & 1).astype(bool)
     d = np.ascontiguousarray(np.where(allowed, d0, np.inf))
     nb = neighbour_table(grid)
-    stats: dict[str, Any] = {
-        "corner_cutting": bool(c.corner_cutting), "dead_corners": c.dead_corners, "heuristic": c.heuristic,
-        "seed": seed if seed is None or isinstance(seed, (int, np.integer)) else str(seed), "rng_seed": kernel_seed,
-        "config": asdict(c), "footprint": (fp.length, fp.width), "margin": fp.margin, "turn_cost": float(c.turn_cost),
-        "footprint_precompute_s": t_pre,
-    }
+    stats = {**base_stats(c, seed, rng_seed), "footprint": (fp.length, fp.width), "margin": fp.margin,
+             "turn_cost": float(c.turn_cost), "footprint_precompute_s": t_pre}
     steps = np.where(np.arange(8) % 2 == 0, SQRT2, 1.0) * grid.cell_size
     exists, _, _ = _search_states(bits, turn_ok, steps, grid.width, s, e, 1.0, grid.cell_size, 0.0,
                                   state_slots(grid, turn_ok, True, (fp.length, fp.width, fp.margin)))
     if len(exists) == 0:
-        stats.update(time_s=time.perf_counter() - t0, run_time_s=time.perf_counter() - t0, iterations_to_stable=0,
-                     time_to_stable_s=float("nan"), stuck_total=0, init_fallback=False)
+        stats.update(no_run_stats(t0))
         return make_result(grid, name, [], stats, reason=footprint_failure(grid, fp, bits, turn_ok, start, goal))
     eta = heuristic_matrix(grid, d, start, goal, c.heuristic, c.omega, c.lam)
     etab = np.ascontiguousarray(eta ** c.beta) if c.beta != 1.0 else np.ascontiguousarray(eta)
@@ -232,14 +217,10 @@ def run_aco_lattice(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig, s
     wstamp = np.zeros(n, dtype=np.int64)
     visit = np.zeros(8 * n, dtype=np.int64)
     maxlen = 8 * n + 1
-    paths = np.zeros((c.ants, maxlen), dtype=np.int32)
-    dirs = np.zeros((c.ants, maxlen), dtype=np.int8)
-    plen = np.zeros(c.ants, dtype=np.int64)
-    lengths = np.zeros(c.ants)
-    arrived = np.zeros(c.ants, dtype=np.bool_)
+    paths, dirs, plen, lengths, arrived = ant_buffers(c.ants, maxlen)
     hist = new_history(n_it, alphas)
     best_len, best = np.inf, None
-    seed_rng(kernel_seed)
+    seed_rng(rng_seed)
     t_setup = time.perf_counter()
     for it in range(n_it):
         arr, stuck, b_ant, b_len, sum_len, backs = run_iteration_states(
@@ -257,14 +238,7 @@ def run_aco_lattice(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig, s
         hist["stuck"][it] = stuck
         hist["best_so_far"][it] = best_len
         hist["elapsed_s"][it] = time.perf_counter() - t0
-    t_end = time.perf_counter()
-    stable = stable_iteration(hist["best_so_far"])
-    stats.update(
-        time_s=t_end - t0, run_time_s=t_end - t0, setup_time_s=t_setup - t0, iterations_to_stable=stable,
-        time_to_stable_s=float(hist["elapsed_s"][stable - 1]) if stable else float("nan"),
-        stuck_total=int(hist["stuck"].sum()), backtracks_total=int(hist["backtracks"].sum()),
-        arrivals_total=int(hist["arrivals"].sum()), ants=c.ants, iterations=n_it,
-    )
+    stats.update(run_stats(hist, t0, t_setup, time.perf_counter()), ants=c.ants, iterations=n_it)
     if best is None:
         return make_result(grid, name, [], stats, history=hist,
                            reason=f"no ant reached the goal in {n_it} iterations of {c.ants} ants "

@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import copy
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -55,10 +55,10 @@ from agv_aco.core.grid import DIRECTION_COLS, DIRECTION_ROWS, SQRT2, Cell, GridM
 from agv_aco.core.metrics import path_problems
 from agv_aco.core.moves import move_matrix, neighbour_table
 from agv_aco.core.pruning import pruned_moves, simplicial_prune
-from agv_aco.planners.aco.colony import check_resources
+from agv_aco.planners.aco.colony import check_resources, unreachable_result
 from agv_aco.planners.aco.config import IMPROVED, AcoConfig
 from agv_aco.planners.aco.heuristics import GOAL_AWARE, heuristic_matrix, octile_to_goal
-from agv_aco.planners.aco.iterations import alpha_schedule, new_history, stable_iteration
+from agv_aco.planners.aco.iterations import alpha_schedule, base_stats, kernel_seed, new_history, run_stats
 from agv_aco.planners.aco.kernels import seed_rng
 from agv_aco.planners.aco.local_search import improve_path
 from agv_aco.planners.aco.pheromone import initial_pheromone
@@ -169,23 +169,14 @@ def run_aco_plus(grid: GridMap, start: Cell, goal: Cell, config: PlusConfig = PL
     t0 = time.perf_counter()
     c = config
     check_resources(c, grid.height, grid.width)
-    rng = np.random.default_rng(seed)
-    kernel_seed = int(rng.integers(0, 2**31 - 1))
+    rng_seed = kernel_seed(seed)
     s, e = grid.index(start), grid.index(goal)
     d = move_matrix(grid, bool(c.corner_cutting), c.dead_corners, e)
     nb = neighbour_table(grid)
     n = grid.n_cells
-    stats: dict[str, Any] = {
-        "corner_cutting": bool(c.corner_cutting), "dead_corners": c.dead_corners, "heuristic": c.heuristic,
-        "seed": seed if seed is None or isinstance(seed, (int, np.integer)) else str(seed), "rng_seed": kernel_seed,
-        "config": asdict(c),
-    }
+    stats = base_stats(c, seed, rng_seed)
     if not reachable(d, nb, s, e):
-        stats.update(time_s=time.perf_counter() - t0, run_time_s=time.perf_counter() - t0, iterations_to_stable=0,
-                     time_to_stable_s=float("nan"), stuck_total=0, init_fallback=False)
-        rules = "corner cutting" if c.corner_cutting else "the forbidden grid"
-        return make_result(grid, name, [], stats,
-                           reason=f"goal {tuple(goal)} is unreachable from start {tuple(start)} under {rules}")
+        return unreachable_result(grid, name, stats, start, goal, c, t0)
     bounded = c.tau_min is not None
     tmin = float(c.tau_min) if bounded else 0.0
     tmax = float(c.tau_max) if bounded else 1.0
@@ -193,7 +184,9 @@ def run_aco_plus(grid: GridMap, start: Cell, goal: Cell, config: PlusConfig = PL
     rules_d = d
     d, stats["pruned_cells"] = walk_moves(grid, start, goal, c)
     etab, tau0, info = _setup(grid, d, start, goal, c, tmin, tmax)
-    hgoal = grid.cached(("octile-to-goal", tuple(goal)), lambda: octile_to_goal(grid, goal))
+    # the octile distance left, read only by the optional bound
+    hgoal = (grid.cached(("octile-to-goal", tuple(goal)), lambda: octile_to_goal(grid, goal)) if c.bound > 0
+             else np.zeros(1))
     stats.update(copy.deepcopy(info))
     meta = compact_moves(grid, d, nb, c, s, e)
     offs = (DIRECTION_ROWS * grid.width + DIRECTION_COLS).astype(np.int64)
@@ -222,7 +215,7 @@ def run_aco_plus(grid: GridMap, start: Cell, goal: Cell, config: PlusConfig = PL
     hist = {**new_history(n_it, alphas), "ant_best": np.full(n_it, np.inf), "restarts": np.zeros(n_it, dtype=np.int64)}
     best_len, best_path, best_dirs = np.inf, None, None
     since, restarts, ls_gain, ant_steps, ls_time, bounded_total = 0, 0, 0.0, 0, 0.0, 0
-    seed_rng(kernel_seed)
+    seed_rng(rng_seed)
     t_setup = time.perf_counter()
     for it in range(n_it):
         bound = c.bound * best_len if c.bound > 0 else np.inf
@@ -264,15 +257,10 @@ def run_aco_plus(grid: GridMap, start: Cell, goal: Cell, config: PlusConfig = PL
             hist["restarts"][it] = 1
         hist["best_so_far"][it] = best_len
         hist["elapsed_s"][it] = time.perf_counter() - t0
-    t_end = time.perf_counter()
-    stable = stable_iteration(hist["best_so_far"])
     stats.update(
-        time_s=t_end - t0, run_time_s=t_end - t0, setup_time_s=t_setup - t0, local_search_time_s=ls_time,
-        iterations_to_stable=stable,
-        time_to_stable_s=float(hist["elapsed_s"][stable - 1]) if stable else float("nan"),
-        stuck_total=int(hist["stuck"].sum()), backtracks_total=int(hist["backtracks"].sum()),
-        arrivals_total=int(hist["arrivals"].sum()), ant_steps=int(ant_steps), restarts=restarts,
-        local_search_gain=float(ls_gain), ants=c.ants, iterations=n_it, bounded_total=bounded_total,
+        run_stats(hist, t0, t_setup, time.perf_counter()), local_search_time_s=ls_time, ant_steps=int(ant_steps),
+        restarts=restarts, local_search_gain=float(ls_gain), ants=c.ants, iterations=n_it,
+        bounded_total=bounded_total,
     )
     if best_path is None:
         return make_result(grid, name, [], stats, history=hist,

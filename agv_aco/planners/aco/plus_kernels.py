@@ -84,7 +84,6 @@ def plus_ants(tau, tstamp, powk, it, tmin, etab, meta, steplen, offs, pad, start
             total_steps += 1
             base = cur * np.uint64(8)
             mt = meta[cur]
-            bits = mt & 255
             if wstamp[cur] != it:
                 _refresh(tau, tstamp, cur, upto, powk, tmin)
                 if alpha == 1.0:  # eta^beta is 0 on a forbidden move, so is its weight: no branch per direction
@@ -116,6 +115,7 @@ def plus_ants(tau, tstamp, powk, it, tmin, etab, meta, steplen, offs, pad, start
                             if acc > r:
                                 break
                 else:
+                    bits = mt & 255
                     count = 0
                     for k in range(8):
                         tj = cur + uoffs[k]
