@@ -155,7 +155,7 @@ class Choice(Rule):
         return value
 
 
-class Optional(Rule):
+class Maybe(Rule):
     """None (``none`` on the command line) or what ``rule`` accepts."""
 
     def __init__(self, rule: Rule):
@@ -198,7 +198,7 @@ class Pair(Rule):
         return self.rule.parse(f"{name}[0]", parts[0]), self.rule.parse(f"{name}[1]", parts[1])
 
 
-class Text(Rule):
+class String(Rule):
     """Any non-empty string."""
 
     text = "a non-empty string"

@@ -24,7 +24,7 @@ from agv_aco.validate import (
     Bool,
     Choice,
     Int,
-    Optional,
+    Maybe,
     Pair,
     Real,
     Rule,
@@ -261,7 +261,7 @@ class Weights(Rule):
         return self.check(name, out)
 
 
-class Dict(Rule):
+class PlainDict(Rule):
     """A dict (None: empty); Python only."""
 
     text = "a dict"
@@ -293,7 +293,7 @@ class EnvConfig:
     waypoints: tuple[Cell, ...] | None = option(None, CellPath(), "a path of cells from start to goal; overrides planner")
     raw_waypoints: bool = option(False, Bool(), "take waypoints as given: any free cells, not only a path of neighbours")
     planner: str | None = option("astar", PlannerName(), "planner that plans on reset, or None for goal-only driving")
-    planner_options: dict = option({}, Dict(), "options of the planner (checked against its config)")
+    planner_options: dict = option({}, PlainDict(), "options of the planner (checked against its config)")
     footprint: tuple[float, float] = option((0.6, 0.4), Pair(Real(0.01, 100.0), "a (length, width) pair"),
                                             "AGV length x width (m)")
     mass: float = option(20.0, _POS, "kg")
@@ -319,7 +319,7 @@ class EnvConfig:
                                              "uniform start noise: position m per axis (< 0.45 cell), heading rad")
     randomize: dict = option({}, Randomization(), "domain randomisation per reset: footprint, mass, traction ranges, "
                                                  "start_noise")
-    render_mode: str | None = option(None, Optional(Choice(*RENDER_MODES)), "rgb_array, human or None")
+    render_mode: str | None = option(None, Maybe(Choice(*RENDER_MODES)), "rgb_array, human or None")
     render_cell_px: int = option(24, Int(1, 200), "pixels per cell in rgb_array frames")
     dynamic_obstacles: DynamicSpec = option(DynamicSpec(), DynamicObstaclesRule(),
                                             "moving obstacles: a count N or a dict (count, kinds, speed, behaviour, "

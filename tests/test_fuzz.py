@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 from agv_aco.core.grid import GridMap
 from agv_aco.maps import load_map
 from agv_aco.planners import plan, planner_info
-from agv_aco.validate import FALSE_WORDS, TRUE_WORDS, Bool, Choice, Int, Optional, Pair, Real, parse_bool, rules_of
+from agv_aco.validate import FALSE_WORDS, TRUE_WORDS, Bool, Choice, Int, Maybe, Pair, Real, parse_bool, rules_of
 from envs.config import EnvConfig
 
 FAST = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -179,7 +179,7 @@ VALUES = st.one_of(
 def _rule_accepts(rule, value) -> bool:
     """Each rule type's promise, by hand: bool only bool; ints int/np.integer (not bool) in range; reals finite in range."""
     is_bool = isinstance(value, (bool, np.bool_))
-    if isinstance(rule, Optional):
+    if isinstance(rule, Maybe):
         return value is None or _rule_accepts(rule.rule, value)
     if isinstance(rule, Bool):
         return is_bool

@@ -16,13 +16,13 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 import numba
 import numpy as np
 
 from agv_aco.core.grid import DIRECTION_COLS, DIRECTION_ROWS, SQRT2, GridMap
-from agv_aco.validate import check_bool, check_choice
+from agv_aco.validate import check_bool, check_cell, check_choice, show
 
 DeadCorners = Literal["none", "single", "fixpoint"]
 DEAD_CORNER_MODES: tuple[str, ...] = ("none", "single", "fixpoint")
@@ -120,18 +120,37 @@ def step_matrix(grid: GridMap, corner_cutting: bool = False) -> np.ndarray:
     return grid.cached(("steps", cc), make)
 
 
+def goal_index(grid: GridMap, goal: Any) -> int:
+    """The flat index of ``goal`` given as a ``(row, col)`` cell or a flat index (None: -1, no goal); a cell off the map
+    or anything else is a ValueError naming it."""
+    if goal is None:
+        return -1
+    if isinstance(goal, (int, np.integer)) and not isinstance(goal, (bool, np.bool_)):
+        if not 0 <= int(goal) < grid.n_cells:
+            raise ValueError(f"goal index {int(goal)} is off the map: a flat index is in 0..{grid.n_cells - 1} "
+                             f"(or give the (row, col) cell)")
+        return int(goal)
+    if isinstance(goal, (tuple, list, np.ndarray)) and len(goal) == 2:
+        r, c = check_cell("goal", tuple(goal))
+        if not grid.in_bounds((r, c)):
+            raise ValueError(f"goal {(r, c)} is off the map: rows 0..{grid.height - 1}, cols 0..{grid.width - 1}")
+        return grid.index((r, c))
+    raise ValueError(f"goal must be a (row, col) cell or a flat cell index, got {show(goal)}")
+
+
 def move_matrix(
     grid: GridMap,
     corner_cutting: bool = False,
     dead_corners: DeadCorners = "none",
-    goal: int | None = None,
+    goal: Any = None,
 ) -> np.ndarray:
-    """D under the chosen rules; dead corners depend on the goal (flat index), which is never pruned."""
+    """D under the chosen rules; dead corners depend on the goal (a ``(row, col)`` cell or flat index), which is never
+    pruned."""
     check_choice("dead_corners", dead_corners, DEAD_CORNER_MODES)
+    g = goal_index(grid, goal)
     d = step_matrix(grid, corner_cutting)
     if dead_corners == "none":
         return d
-    g = -1 if goal is None else int(goal)
 
     def make() -> np.ndarray:
         pruned = _prune_dead_corners(d, neighbour_table(grid), g, dead_corners == "fixpoint")

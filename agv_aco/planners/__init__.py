@@ -4,8 +4,9 @@ import dataclasses
 
 from agv_aco.planners.aco.colony import run_aco
 from agv_aco.planners.aco.config import ABLATION_VARIANTS, BASIC, IMPROVED, AcoConfig
+from agv_aco.planners.aco.limits import colony_limits, plus_limits
 from agv_aco.planners.aco.plus import PLUS, run_aco_plus
-from agv_aco.planners.astar import SearchConfig, astar, dijkstra
+from agv_aco.planners.astar import SearchConfig, astar, check_search_limits, dijkstra
 from agv_aco.planners.registry import (
     PlannerInfo,
     parse_planner_spec,
@@ -17,21 +18,25 @@ from agv_aco.planners.registry import (
 )
 from agv_aco.planners.result import PlanResult, make_result
 
-register_planner("astar", astar, SearchConfig(), description="A* with the octile heuristic (the optimal reference)")
-register_planner("dijkstra", dijkstra, SearchConfig(), description="Dijkstra's algorithm (cross-check of A*)")
-register_planner("aco-basic", run_aco, BASIC, seeded=True,
+#: what every colony of the paper registers with: a seed, and the cell or lattice limits by its footprint
+_COLONY = {"seeded": True, "check_limits": colony_limits}
+register_planner("astar", astar, SearchConfig(), check_limits=check_search_limits,
+                 description="A* with the octile heuristic (the optimal reference)")
+register_planner("dijkstra", dijkstra, SearchConfig(), check_limits=check_search_limits,
+                 description="Dijkstra's algorithm (cross-check of A*)")
+register_planner("aco-basic", run_aco, BASIC, **_COLONY,
                  description="basic ACO (eqs. 2-5): eta = 1/d_ij, corner cutting, no improvements")
-register_planner("aco-basic-goal", run_aco, dataclasses.replace(BASIC, heuristic="goal"), seeded=True,
+register_planner("aco-basic-goal", run_aco, dataclasses.replace(BASIC, heuristic="goal"), **_COLONY,
                  description="basic ACO with eta = 1/(distance to goal), as in many public MATLAB codes")
-register_planner("aco-improved", run_aco, IMPROVED, seeded=True,
+register_planner("aco-improved", run_aco, IMPROVED, **_COLONY,
                  description="improved ACO: eq. 6 init, repaired eq. 10, eq. 12 alpha, forbidden grid + dead corners")
-register_planner("aco-improved-literal", run_aco, dataclasses.replace(IMPROVED, heuristic="literal"), seeded=True,
+register_planner("aco-improved-literal", run_aco, dataclasses.replace(IMPROVED, heuristic="literal"), **_COLONY,
                  description="improved ACO with eq. 10 read literally (guards (a), (c))")
-register_planner("aco-plus", run_aco_plus, PLUS, seeded=True,
+register_planner("aco-plus", run_aco_plus, PLUS, seeded=True, check_limits=plus_limits,
                  description="the project's ACO for large and maze-like maps (not the paper's): progress heuristic, "
                              "backtracking, corridor local search, MAX-MIN schedule, restarts")
 for _name, _changes in ABLATION_VARIANTS.items():
-    register_planner(_name, run_aco, dataclasses.replace(BASIC, **_changes), seeded=True,
+    register_planner(_name, run_aco, dataclasses.replace(BASIC, **_changes), **_COLONY,
                      description=f"ablation: basic ACO with {_changes}")
 
 __all__ = ["AcoConfig", "PlanResult", "PlannerInfo", "SearchConfig", "astar", "dijkstra", "make_result",

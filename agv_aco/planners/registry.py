@@ -1,9 +1,12 @@
 """The planner registry and the one entry point ``plan(grid, start, goal, planner=..., **options)``.
 
-Each planner registers a function ``run(grid, start, goal, config, seed) -> PlanResult`` and a base
+Each planner registers a function ``run(grid, start, goal, config, seed) -> PlanResult``, a base
 config: a frozen dataclass whose fields are the planner's options, with their defaults and
-validation rules (:mod:`agv_aco.validate`). Options given to :func:`plan` replace fields of that
-base, so a typo in a name or a value is refused before any work, naming the option.
+validation rules (:mod:`agv_aco.validate`), and optionally ``check_limits(config, grid)``, which
+estimates the run's work and memory and raises ValueError above the config's limits (default: no
+limits). Options given to :func:`plan` replace fields of that base, so a typo in a name or a value is
+refused before any work, naming the option; :func:`plan` checks the limits before the run, and a sweep
+calls :meth:`PlannerInfo.check_limits` on every map before its first run.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from agv_aco.core.footprint import Footprint, footprint_path_problems
+from agv_aco.core.footprint_options import footprint_of
 from agv_aco.core.grid import Cell, GridMap, direction_label
 from agv_aco.maps.catalog import resolve_map
 from agv_aco.planners.result import PlanResult
@@ -25,17 +29,25 @@ from agv_aco.specs import parse_spec
 from agv_aco.validate import check_seed, parse_fields, replace_fields
 
 PlannerRun = Callable[[GridMap, Cell, Cell, Any, Any], PlanResult]
+PlannerLimits = Callable[[Any, GridMap], None]
 
 
 @dataclass(frozen=True)
 class PlannerInfo:
-    """A registered planner: its function, its base config (options and defaults) and whether it takes a seed."""
+    """A registered planner: its function, its base config (options and defaults), whether it takes a seed, and its
+    limits check (None: no limits)."""
 
     name: str
     run: PlannerRun
     config: Any
     seeded: bool
     description: str
+    limits: PlannerLimits | None = None
+
+    def check_limits(self, config: Any, grid: GridMap) -> None:
+        """Raise ValueError when a run of ``config`` on ``grid`` would exceed the planner's work or memory limits."""
+        if self.limits is not None:
+            self.limits(config, grid)
 
     @property
     def defaults(self) -> dict[str, Any]:
@@ -54,11 +66,15 @@ class PlannerInfo:
 _REGISTRY: dict[str, PlannerInfo] = {}
 
 
-def register_planner(name: str, run: PlannerRun, config: Any, *, description: str = "", seeded: bool = False) -> None:
-    """Register ``run(grid, start, goal, config, seed)`` under ``name`` with ``config`` as its defaults (replaces a name)."""
+def register_planner(name: str, run: PlannerRun, config: Any, *, description: str = "", seeded: bool = False,
+                     check_limits: PlannerLimits | None = None) -> None:
+    """Register ``run(grid, start, goal, config, seed)`` under ``name`` with ``config`` as its defaults (replaces a name);
+    ``check_limits(config, grid)`` raises ValueError for a run above the planner's limits (None: no limits)."""
     if not dataclasses.is_dataclass(config) or isinstance(config, type):
         raise ValueError(f"planner {name!r}: config must be a dataclass instance, got {config!r}")
-    _REGISTRY[name] = PlannerInfo(name, run, config, seeded, description)
+    if check_limits is not None and not callable(check_limits):
+        raise ValueError(f"planner {name!r}: check_limits must be a callable (config, grid) -> None, got {check_limits!r}")
+    _REGISTRY[name] = PlannerInfo(name, run, config, seeded, description, check_limits)
 
 
 def planner_names() -> list[str]:
@@ -91,7 +107,8 @@ def plan(grid: GridMap | str | os.PathLike, start: Cell, goal: Cell, planner: st
 
     ``grid`` is a GridMap, a map file path or ``"default"``. Raises ValueError for a start or goal
     that is not a pair of integers, off the map or on an obstacle, an unknown planner or option, an
-    option out of range or a bad seed. An unreachable goal is a result with ``success=False``.
+    option out of range, a bad seed or a run above the planner's limits (:meth:`PlannerInfo.check_limits`).
+    An unreachable goal is a result with ``success=False``.
     """
     if not isinstance(grid, GridMap):
         grid = resolve_map(grid)
@@ -100,16 +117,16 @@ def plan(grid: GridMap | str | os.PathLike, start: Cell, goal: Cell, planner: st
     config = info.configure(options)
     start = grid.check_cell(start, "start")
     goal = grid.check_cell(goal, "goal")
+    info.check_limits(config, grid)
     if start == goal:
         return PlanResult(True, [start], 0.0, 0, planner, reason="start equals goal: the path is the start cell",
                           stats={"time_s": 0.0})
     t0 = time.perf_counter()
     result = info.run(grid, start, goal, config, seed if info.seeded else None)
     result.planner = planner
-    footprint = getattr(config, "footprint", None)
+    footprint = footprint_of(config)
     if footprint is not None and result.success and result.headings is None:
-        result = _check_footprint(grid, result, Footprint(float(footprint[0]), float(footprint[1]),
-                                                          float(getattr(config, "margin", 0.05))))
+        result = _check_footprint(grid, result, footprint)
     result.stats.setdefault("time_s", time.perf_counter() - t0)
     return result
 

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from agv_aco.planners import parse_planner_spec
-from agv_aco.validate import Bool, Int, Optional, Text, check_fields, option, parse_fields, replace_fields
+from agv_aco.validate import Bool, Int, Maybe, String, check_fields, option, parse_fields, replace_fields
 from envs.config import default_config
 from envs.env import AGVGridEnv
 from envs.eval.drivers import register_driver_kind
@@ -87,7 +87,7 @@ class PPODriverOptions:
 
     deterministic: bool = option(True, Bool(), "act with the policy's mean action")
     torch_threads: int = option(1, Int(1, 64), "torch threads (1 is fastest on 2 cores)")
-    planner: str | None = option(None, Optional(Text()), "waypoints setting: the planner spec whose path it drives")
+    planner: str | None = option(None, Maybe(String()), "waypoints setting: the planner spec whose path it drives")
 
     def __post_init__(self) -> None:
         check_fields(self)

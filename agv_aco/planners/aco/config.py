@@ -12,10 +12,10 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
+from agv_aco.core.footprint_options import footprint_options
 from agv_aco.core.moves import DEAD_CORNER_MODES
 from agv_aco.planners.aco.heuristics import HEURISTICS
-from agv_aco.planners.astar import FOOTPRINT_DOC, FOOTPRINT_RULE, MARGIN_DOC, TURN_COST_DOC
-from agv_aco.validate import Bool, Choice, Int, Optional, Real, check_fields, option
+from agv_aco.validate import Bool, Choice, Int, Maybe, Real, check_fields, option
 
 #: The evaporation rate chosen by ``scripts/sweep_rho.py`` (docs/algorithm.md).
 DEFAULT_RHO = 0.2
@@ -28,8 +28,10 @@ DEFAULT_MAX_MEMORY_MB = 2048.0
 
 
 @dataclass(frozen=True)
+@footprint_options
 class AcoConfig:
-    """All options of one ACO run, validated on construction (the defaults are the basic ACO's)."""
+    """All options of one ACO run, validated on construction (the defaults are the basic ACO's); the footprint
+    group (:mod:`agv_aco.core.footprint_options`) comes last."""
 
     ants: int = option(50, Int(1, 100_000), "ants per iteration (M)")
     iterations: int = option(50, Int(1, 100_000), "iterations (NC_max)")
@@ -38,8 +40,8 @@ class AcoConfig:
     rho: float = option(DEFAULT_RHO, Real(0.0, 1.0, low_open=True, high_open=True), "evaporation rate")
     q: float = option(100.0, _POSITIVE, "deposit constant Q (eq. 4)")
     tau0: float = option(1.0, _POSITIVE, "uniform initial pheromone (without eq. 6)")
-    tau_min: float | None = option(None, Optional(_POSITIVE), "MAX-MIN lower bound (None: unbounded)")
-    tau_max: float | None = option(None, Optional(_POSITIVE), "MAX-MIN upper bound (None: unbounded)")
+    tau_min: float | None = option(None, Maybe(_POSITIVE), "MAX-MIN lower bound (None: unbounded)")
+    tau_max: float | None = option(None, Maybe(_POSITIVE), "MAX-MIN upper bound (None: unbounded)")
     heuristic: str = option("basic", Choice(*HEURISTICS), "eta: basic 1/d_ij, goal 1/d_je, eq. 10 literal or repaired")
     omega: float = option(27.0, _POSITIVE, "eq. 10 weight of d_ij")
     lam: float = option(27.0, _POSITIVE, "eq. 10 weight of d_je (lambda)")
@@ -52,9 +54,6 @@ class AcoConfig:
     backtrack: bool = option(False, Bool(), "a stuck ant steps back instead of dying (not in the paper)")
     max_work: float = option(DEFAULT_MAX_WORK, Real(1.0), "refuse a run above this many ant steps (ants x iterations x cells)")
     max_memory_mb: float = option(DEFAULT_MAX_MEMORY_MB, Real(1.0), "refuse a run whose estimated memory is above this (MB)")
-    footprint: tuple[float, float] | None = option(None, FOOTPRINT_RULE, FOOTPRINT_DOC)
-    margin: float = option(0.05, Real(0.0, 10.0), MARGIN_DOC)
-    turn_cost: float = option(0.0, Real(0.0, 1e6), TURN_COST_DOC)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -82,3 +81,9 @@ ABLATION_VARIANTS: dict[str, dict[str, Any]] = {
     "aco-basic+grid": {"corner_cutting": False, "dead_corners": "single"},
     "aco-basic+bounds": {"tau_min": 5.0, "tau_max": 30.0},
 }
+
+
+def state_space(config: AcoConfig) -> str:
+    """The states the paper's colony walks under ``config``: ``"lattice"`` ((cell, heading), with a footprint) or
+    ``"cells"``."""
+    return "cells" if config.footprint is None else "lattice"

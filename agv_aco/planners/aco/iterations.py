@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from agv_aco.planners.aco.kernels import AntWalks
+
 
 def alpha_schedule(iterations: int, alpha_max: float) -> np.ndarray:
     """Eq. 12 for NC = 1..NC_max: NC_max / (NC_max - NC + 1), capped at alpha_max."""
@@ -67,7 +69,7 @@ def run_stats(hist: dict[str, np.ndarray], t0: float, t_setup: float, t_end: flo
     }
 
 
-def ant_buffers(ants: int, steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def ant_buffers(ants: int, steps: int) -> AntWalks:
     """Per-ant path cells (int32), directions (int8), path lengths in cells, lengths and arrival flags."""
-    return (np.zeros((ants, steps), dtype=np.int32), np.zeros((ants, steps), dtype=np.int8),
-            np.zeros(ants, dtype=np.int64), np.zeros(ants), np.zeros(ants, dtype=np.bool_))
+    return AntWalks(np.zeros((ants, steps), dtype=np.int32), np.zeros((ants, steps), dtype=np.int8),
+                    np.zeros(ants, dtype=np.int64), np.zeros(ants), np.zeros(ants, dtype=np.bool_))

@@ -3,12 +3,57 @@
 All randomness comes from numba's own generator, seeded once per run by :func:`seed_rng` from the
 planner's ``numpy.random.Generator(seed)``; the kernels are single-threaded, so a seed replays a run
 exactly. Edges are directed and stored as ``(cell, direction index)`` like the move matrix ``D``.
+
+The arrays travel in NamedTuples (numba takes them as one argument each and unpacks them for free):
+:class:`ColonyTables` (what the ants read and the update writes), :class:`AntWalks` (each ant's walk of
+this iteration) and :class:`ColonyParams` (the run's scalars); the footprint lattice adds its moves
+(:class:`agv_aco.planners.aco.lattice.LatticeMoves`).
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
+
+
+class ColonyTables(NamedTuple):
+    """The per-edge and per-state arrays of a colony: pheromone, eta^beta, the moves, the weight cache and the tabu."""
+
+    tau: np.ndarray  # (H*W, 8) float64, updated in place
+    etab: np.ndarray  # (H*W, 8) eta^beta
+    d: np.ndarray  # (H*W, 8) move lengths, inf where forbidden
+    nb: np.ndarray  # (H*W, 8) neighbour cell per direction
+    wcache: np.ndarray  # (H*W, 8) tau^alpha * eta^beta of the cells visited this iteration
+    wstamp: np.ndarray  # (H*W,) the iteration that filled a cell's wcache row
+    visit: np.ndarray  # (states,) tabu stamps: the ant that last visited a state
+
+
+class AntWalks(NamedTuple):
+    """The walks of one iteration's ants (:func:`agv_aco.planners.aco.iterations.ant_buffers` allocates them)."""
+
+    paths: np.ndarray  # (ants, steps) int32 cells
+    dirs: np.ndarray  # (ants, steps) int8 directions
+    plen: np.ndarray  # (ants,) cells in each walk
+    lengths: np.ndarray  # (ants,) tour length (inf: stuck)
+    arrived: np.ndarray  # (ants,) bool
+
+
+class ColonyParams(NamedTuple):
+    """The scalars of a run the kernels read (the alpha of an iteration and its stamps are passed per call)."""
+
+    start: int
+    goal: int
+    ants: int
+    goal_greedy: bool
+    rho: float
+    q: float
+    bounded: bool
+    tau_min: float
+    tau_max: float
+    backtrack: bool
+    turn_cost: float
 
 
 @numba.njit(cache=True)
@@ -18,9 +63,12 @@ def seed_rng(seed: int) -> None:
 
 
 @numba.njit(cache=True)
-def update_pheromone(tau, wstamp, iter_id, rho, q, bounded, tau_min, tau_max, ants, paths, dirs, plen, lengths, arrived):
+def update_pheromone(tables, walks, params, iter_id):
     """Eqs. 3-5 (evaporate every edge, Q/L_k on each arrived ant's edges), then the MAX-MIN clip when ``bounded``,
     fused into one pass over the edges; ``wstamp`` (the per-iteration weight-cache stamps) marks the deposit cells."""
+    tau, wstamp = tables.tau, tables.wstamp
+    paths, dirs, plen, lengths, arrived = walks
+    rho, q, bounded, tau_min, tau_max, ants = params.rho, params.q, params.bounded, params.tau_min, params.tau_max, params.ants
     # pheromone update: eqs. 3-5, then the MAX-MIN bounds, in one pass over the edges. The cells an
     # arrived ant deposits on are marked first (wstamp = -iter_id: the weight cache is per iteration,
     # so this changes nothing the ants read); every other cell is evaporated and clipped at once, the
@@ -63,8 +111,7 @@ def update_pheromone(tau, wstamp, iter_id, rho, q, bounded, tau_min, tau_max, an
 
 
 @numba.njit(cache=True)
-def run_iteration(tau, etab, d, nb, start, goal, ants, alpha, goal_greedy, rho, q, bounded, tau_min, tau_max,
-                  wcache, wstamp, iter_id, visit, visit_base, paths, dirs, plen, lengths, arrived, backtrack):
+def run_iteration(tables, walks, params, alpha, iter_id, visit_base):
     """Let ``ants`` ants walk start -> goal (roulette over tau^alpha * eta^beta, tabu list), then update tau.
 
     Returns ``(arrivals, stuck, best_ant, best_length, sum_length, backtracks)``. An ant with no
@@ -75,8 +122,12 @@ def run_iteration(tau, etab, d, nb, start, goal, ants, alpha, goal_greedy, rho, 
     candidate's weight is 0 (the literal eq. 10 can do that) the ant picks uniformly among them.
     The update is eqs. 3-5 (evaporation of every edge, Q/L_k on each arrived ant's edges), then
     clipping to [tau_min, tau_max] when ``bounded`` (MAX-MIN), fused into one pass over the edges
-    (bit-identical to the three passes).
+    (bit-identical to the three passes). ``iter_id`` (1-based) stamps the weight cache, ``visit_base + a + 1``
+    the tabu list of ant ``a``.
     """
+    tau, etab, d, nb, wcache, wstamp, visit = tables
+    paths, dirs, plen, lengths, arrived = walks
+    start, goal, ants, goal_greedy, backtrack = params.start, params.goal, params.ants, params.goal_greedy, params.backtrack
     w = np.empty(8)
     arrivals = 0
     stuck = 0
@@ -167,5 +218,5 @@ def run_iteration(tau, etab, d, nb, start, goal, ants, alpha, goal_greedy, rho, 
         else:
             lengths[a] = np.inf
             stuck += 1
-    update_pheromone(tau, wstamp, iter_id, rho, q, bounded, tau_min, tau_max, ants, paths, dirs, plen, lengths, arrived)
+    update_pheromone(tables, walks, params, iter_id)
     return arrivals, stuck, best_ant, best_len, sum_len, backtracks

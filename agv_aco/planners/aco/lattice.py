@@ -1,8 +1,9 @@
 """The ant colony on (cell, heading) states: the basic and improved ACO for an AGV with a footprint.
 
-:func:`run_aco_lattice` runs when an :class:`~agv_aco.planners.aco.config.AcoConfig` has a
-``footprint`` (``run_aco`` hands over). The move graph is the one A* searches
-(:func:`agv_aco.planners.astar.footprint_moves`): an ant at cell ``u`` with heading ``h`` may take the
+:func:`lattice_space` is the state space of :func:`agv_aco.planners.aco.colony.run_aco` when an
+:class:`~agv_aco.planners.aco.config.AcoConfig` has a ``footprint`` (the config names it:
+:func:`~agv_aco.planners.aco.config.state_space`). The move graph is the one A* searches
+(:func:`agv_aco.planners.states.footprint_moves`): an ant at cell ``u`` with heading ``h`` may take the
 move along ``h``, or any other allowed move when ``u`` is a turn cell (the in-place turn disc is clear),
 and at the start any allowed move (the AGV is placed facing its first move). The paper's parts apply
 unchanged to the allowed moves: eta is the config's heuristic over the move matrix restricted to the
@@ -14,30 +15,24 @@ ant's tour length, which sets its deposit Q / L, is its metres plus ``turn_cost`
 
 from __future__ import annotations
 
-import time
-from typing import Any
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
 
 from agv_aco.core.footprint import Footprint, footprint_path_problems
+from agv_aco.core.footprint_options import footprint_of
 from agv_aco.core.grid import Cell, GridMap
 from agv_aco.core.moves import move_matrix, neighbour_table
 from agv_aco.planners.aco.config import AcoConfig
-from agv_aco.planners.aco.heuristics import GOAL_AWARE, heuristic_matrix
-from agv_aco.planners.aco.iterations import (
-    alpha_schedule,
-    ant_buffers,
-    base_stats,
-    kernel_seed,
-    new_history,
-    no_run_stats,
-    run_stats,
-)
-from agv_aco.planners.aco.kernels import seed_rng, update_pheromone
+from agv_aco.planners.aco.heuristics import heuristic_matrix
+from agv_aco.planners.aco.iterations import ant_buffers
+from agv_aco.planners.aco.kernels import ColonyParams, ColonyTables, update_pheromone
+from agv_aco.planners.aco.limits import HEADINGS, lattice_limits
 from agv_aco.planners.aco.pheromone import initial_pheromone
-from agv_aco.planners.astar import SQRT2, _search_states, footprint_failure, footprint_moves, state_slots
+from agv_aco.planners.aco.skeleton import Iteration, StateSpace, colony_params, run_colony
 from agv_aco.planners.result import PlanResult, make_result
+from agv_aco.planners.states import footprint_failure, footprint_moves, search_states, state_slots, step_lengths
 
 
 @numba.njit(cache=True, inline="always")
@@ -48,15 +43,25 @@ def _units(h1, h2):
     return min(d, 8 - d)
 
 
+class LatticeMoves(NamedTuple):
+    """The footprint's moves: allowed, footprint-clear directions per cell (bits) and where a turn in place is clear."""
+
+    bits: np.ndarray  # (H*W,) uint8
+    turn_ok: np.ndarray  # (H*W,) bool
+
+
 @numba.njit(cache=True)
-def run_iteration_states(tau, etab, d, nb, bits, turn_ok, start, goal, ants, alpha, goal_greedy, rho, q, bounded,
-                         tau_min, tau_max, turn_cost, wcache, wstamp, iter_id, visit, visit_base, paths, dirs, plen,
-                         lengths, arrived, backtrack):
+def run_iteration_states(tables, moves, walks, params, alpha, iter_id, visit_base):
     """One iteration of ``ants`` ants on (cell, heading) states, then the pheromone update (eqs. 3-5, MAX-MIN).
 
     Like :func:`agv_aco.planners.aco.kernels.run_iteration`, with the heading rule on the candidates and a
     tabu list over states (``visit`` has ``8 * cells`` stamps). Returns the same six numbers.
     """
+    tau, etab, d, nb, wcache, wstamp, visit = tables
+    bits, turn_ok = moves
+    paths, dirs, plen, lengths, arrived = walks
+    start, goal, ants, goal_greedy, backtrack = params.start, params.goal, params.ants, params.goal_greedy, params.backtrack
+    turn_cost = params.turn_cost
     w = np.empty(8)
     arrivals = 0
     stuck = 0
@@ -157,30 +162,64 @@ def run_iteration_states(tau, etab, d, nb, bits, turn_ok, start, goal, ants, alp
         else:
             lengths[a] = np.inf
             stuck += 1
-    update_pheromone(tau, wstamp, iter_id, rho, q, bounded, tau_min, tau_max, ants, paths, dirs, plen, lengths, arrived)
+    update_pheromone(tables, walks, params, iter_id)
     return arrivals, stuck, best_ant, best_len, sum_len, backtracks
 
 
-def _check_resources(c: AcoConfig, n: int) -> None:
-    work = float(c.ants) * c.iterations * n * 8
-    memory = (n * 10 * 8 * 8 + c.ants * (8 * n + 1) * 5 + 8 * n * 8) / 2**20
-    if memory > c.max_memory_mb:
-        raise ValueError(f"footprint-aware ACO on {n:,} cells with {c.ants:,} ants needs about {memory:,.0f} MB, above "
-                         f"the limit option max_memory_mb={c.max_memory_mb:g} (fewer ants or raise max_memory_mb)")
-    if work > c.max_work:
-        raise ValueError(f"footprint-aware ACO on {n:,} cells (x 8 headings) with {c.ants:,} ants x {c.iterations:,} "
-                         f"iterations is up to {work:.3g} ant steps, above the limit option max_work={c.max_work:.3g}")
+class LatticeSpace(StateSpace):
+    """The paper's colony on (cell, heading) states for a footprint (see the module docstring)."""
+
+    def __init__(self, grid: GridMap, c: AcoConfig, fp: Footprint, tables: ColonyTables, moves: LatticeMoves,
+                 params: ColonyParams):
+        self.grid, self.c, self.fp, self.tables, self.moves, self.params = grid, c, fp, tables, moves, params
+        self.walks = ant_buffers(c.ants, HEADINGS * grid.n_cells + 1)
+        self.best_ant = -1
+        self.no_path_note = f"; a safe path for the {fp.describe()} exists"
+
+    def iterate(self, it: int, alpha: float, best_length: float, hist: dict[str, np.ndarray]) -> Iteration:
+        arr, stuck, self.best_ant, b_len, sum_len, backs = run_iteration_states(self.tables, self.moves, self.walks,
+                                                                               self.params, alpha, it + 1, it * self.c.ants)
+        return Iteration(arr, stuck, backs, b_len, sum_len)
+
+    def keep(self) -> tuple[np.ndarray, np.ndarray]:
+        m = self.walks.plen[self.best_ant]
+        return self.walks.paths[self.best_ant, :m].copy(), self.walks.dirs[self.best_ant, : m - 1].copy()
+
+    def result(self, name: str, best: tuple[np.ndarray, np.ndarray], stats: dict[str, Any],
+               hist: dict[str, np.ndarray]) -> PlanResult:
+        grid, d = self.grid, self.tables.d
+        cells = [grid.cell(int(i)) for i in best[0]]
+        headings = [int(k) for k in best[1]]
+        headings.append(headings[-1])
+        problems = footprint_path_problems(grid, self.fp, cells, headings)
+        if problems:  # a bug, never expected: the kernel only takes allowed moves and turns
+            raise RuntimeError(f"footprint-aware ACO produced an unsafe path: {problems[0]}")
+        turn_points = [i for i in range(1, len(cells) - 1) if headings[i] != headings[i - 1]]
+        units = sum(min(abs(headings[i] - headings[i - 1]) % 8, 8 - abs(headings[i] - headings[i - 1]) % 8)
+                    for i in range(1, len(cells) - 1))
+        res = make_result(grid, name, cells, stats, history=hist)
+        res.headings, res.turn_points = headings, turn_points
+        res.length = float(sum(d[int(best[0][i]), headings[i]] for i in range(len(cells) - 1)))
+        stats.update(cost=res.length + float(self.c.turn_cost) * units, turn_units=units)
+        return res
 
 
-def run_aco_lattice(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig, seed: Any = None,
-                    name: str = "aco") -> PlanResult:
-    """The colony of ``config`` on (cell, heading) states for ``config.footprint`` (see the module docstring)."""
-    t0 = time.perf_counter()
-    c = config
-    n = grid.n_cells
-    _check_resources(c, n)
-    fp = Footprint(float(c.footprint[0]), float(c.footprint[1]), float(c.margin))
-    rng_seed = kernel_seed(seed)
+def _lattice_tau(grid: GridMap, d: np.ndarray, start: Cell, goal: Cell, c: AcoConfig, stats: dict[str, Any]) -> np.ndarray:
+    """The initial pheromone on the lattice's moves (eq. 6 or uniform tau0), clipped to the MAX-MIN bounds."""
+    if c.init_pheromone:
+        tau, info = initial_pheromone(grid, d, start, goal, c.sigma)
+        stats.update(info)
+    else:
+        tau = np.where(np.isfinite(d), c.tau0, 0.0)
+        stats.update(init_mode="uniform", init_fallback=False)
+    if c.tau_min is not None:
+        tau = np.clip(tau, float(c.tau_min), float(c.tau_max))
+    return np.ascontiguousarray(tau, dtype=np.float64)
+
+
+def lattice_space(grid: GridMap, start: Cell, goal: Cell, c: AcoConfig, stats: dict[str, Any]) -> LatticeSpace | str:
+    """The lattice's tables for a run of ``c`` (the reason instead when no footprint-safe path exists)."""
+    fp = footprint_of(c)
     s, e = grid.index(start), grid.index(goal)
     d0 = move_matrix(grid, bool(c.corner_cutting), c.dead_corners, e)
     bits, turn_ok, t_pre = footprint_moves(grid, fp, d0, (bool(c.corner_cutting), c.dead_corners,
@@ -188,72 +227,22 @@ def run_aco_lattice(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig, s
     allowed = ((bits[:, None] >> np.arange(8, dtype=np.uint8)) & 1).astype(bool)
     d = np.ascontiguousarray(np.where(allowed, d0, np.inf))
     nb = neighbour_table(grid)
-    stats = {**base_stats(c, seed, rng_seed), "footprint": (fp.length, fp.width), "margin": fp.margin,
-             "turn_cost": float(c.turn_cost), "footprint_precompute_s": t_pre}
-    steps = np.where(np.arange(8) % 2 == 0, SQRT2, 1.0) * grid.cell_size
-    exists, _, _ = _search_states(bits, turn_ok, steps, grid.width, s, e, 1.0, grid.cell_size, 0.0,
-                                  state_slots(grid, turn_ok, True, (fp.length, fp.width, fp.margin)))
+    stats.update({"footprint": (fp.length, fp.width), "margin": fp.margin, "turn_cost": float(c.turn_cost),
+                  "footprint_precompute_s": t_pre})
+    exists, _, _ = search_states(bits, turn_ok, step_lengths(grid), grid.width, s, e, 1.0, grid.cell_size, 0.0,
+                                 state_slots(grid, turn_ok, True, (fp.length, fp.width, fp.margin)))
     if len(exists) == 0:
-        stats.update(no_run_stats(t0))
-        return make_result(grid, name, [], stats, reason=footprint_failure(grid, fp, bits, turn_ok, start, goal))
+        return footprint_failure(grid, fp, bits, turn_ok, start, goal)
     eta = heuristic_matrix(grid, d, start, goal, c.heuristic, c.omega, c.lam)
     etab = np.ascontiguousarray(eta ** c.beta) if c.beta != 1.0 else np.ascontiguousarray(eta)
-    if c.init_pheromone:
-        tau, info = initial_pheromone(grid, d, start, goal, c.sigma)
-        stats.update(info)
-    else:
-        tau = np.where(np.isfinite(d), c.tau0, 0.0)
-        stats.update(init_mode="uniform", init_fallback=False)
-    bounded = c.tau_min is not None
-    tmin = float(c.tau_min) if bounded else 0.0
-    tmax = float(c.tau_max) if bounded else np.inf
-    if bounded:
-        tau = np.clip(tau, tmin, tmax)
-    tau = np.ascontiguousarray(tau, dtype=np.float64)
-    n_it = c.iterations
-    alphas = alpha_schedule(n_it, c.alpha_max) if c.dynamic_alpha else np.full(n_it, float(c.alpha))
-    greedy = c.heuristic in GOAL_AWARE
-    wcache = np.zeros((n, 8))
-    wstamp = np.zeros(n, dtype=np.int64)
-    visit = np.zeros(8 * n, dtype=np.int64)
-    maxlen = 8 * n + 1
-    paths, dirs, plen, lengths, arrived = ant_buffers(c.ants, maxlen)
-    hist = new_history(n_it, alphas)
-    best_len, best = np.inf, None
-    seed_rng(rng_seed)
-    t_setup = time.perf_counter()
-    for it in range(n_it):
-        arr, stuck, b_ant, b_len, sum_len, backs = run_iteration_states(
-            tau, etab, d, nb, bits, turn_ok, s, e, c.ants, float(alphas[it]), greedy, float(c.rho), float(c.q),
-            bounded, tmin, tmax, float(c.turn_cost), wcache, wstamp, it + 1, visit, it * c.ants, paths, dirs, plen,
-            lengths, arrived, bool(c.backtrack))
-        hist["backtracks"][it] = backs
-        if arr > 0:
-            hist["iteration_best"][it] = b_len
-            hist["mean_length"][it] = sum_len / arr
-            if b_len < best_len - 1e-12:
-                best_len = b_len
-                best = (paths[b_ant, : plen[b_ant]].copy(), dirs[b_ant, : plen[b_ant] - 1].copy())
-        hist["arrivals"][it] = arr
-        hist["stuck"][it] = stuck
-        hist["best_so_far"][it] = best_len
-        hist["elapsed_s"][it] = time.perf_counter() - t0
-    stats.update(run_stats(hist, t0, t_setup, time.perf_counter()), ants=c.ants, iterations=n_it)
-    if best is None:
-        return make_result(grid, name, [], stats, history=hist,
-                           reason=f"no ant reached the goal in {n_it} iterations of {c.ants} ants "
-                                  f"({stats['stuck_total']} got stuck); a safe path for the {fp.describe()} exists")
-    cells = [grid.cell(int(i)) for i in best[0]]
-    headings = [int(k) for k in best[1]]
-    headings.append(headings[-1])
-    problems = footprint_path_problems(grid, fp, cells, headings)
-    if problems:  # a bug, never expected: the kernel only takes allowed moves and turns
-        raise RuntimeError(f"footprint-aware ACO produced an unsafe path: {problems[0]}")
-    turn_points = [i for i in range(1, len(cells) - 1) if headings[i] != headings[i - 1]]
-    units = sum(min(abs(headings[i] - headings[i - 1]) % 8, 8 - abs(headings[i] - headings[i - 1]) % 8)
-                for i in range(1, len(cells) - 1))
-    res = make_result(grid, name, cells, stats, history=hist)
-    res.headings, res.turn_points = headings, turn_points
-    res.length = float(sum(d[int(best[0][i]), headings[i]] for i in range(len(cells) - 1)))
-    stats.update(cost=res.length + float(c.turn_cost) * units, turn_units=units)
-    return res
+    tau = _lattice_tau(grid, d, start, goal, c, stats)
+    n = grid.n_cells
+    tables = ColonyTables(tau, etab, d, nb, np.zeros((n, 8)), np.zeros(n, dtype=np.int64),
+                          np.zeros(HEADINGS * n, dtype=np.int64))
+    return LatticeSpace(grid, c, fp, tables, LatticeMoves(bits, turn_ok), colony_params(c, s, e, float(c.turn_cost)))
+
+
+def run_aco_lattice(grid: GridMap, start: Cell, goal: Cell, config: AcoConfig, seed: Any = None,
+                    name: str = "aco") -> PlanResult:
+    """The colony of ``config`` on (cell, heading) states for ``config.footprint`` (see the module docstring)."""
+    return run_colony(grid, start, goal, config, seed, name, lattice_space, lattice_limits)

@@ -55,14 +55,14 @@ from agv_aco.core.grid import DIRECTION_COLS, DIRECTION_ROWS, SQRT2, Cell, GridM
 from agv_aco.core.metrics import path_problems
 from agv_aco.core.moves import move_matrix, neighbour_table
 from agv_aco.core.pruning import pruned_moves, simplicial_prune
-from agv_aco.planners.aco.colony import check_resources, unreachable_result
+from agv_aco.planners.aco.colony import unreachable_reason
 from agv_aco.planners.aco.config import IMPROVED, AcoConfig
 from agv_aco.planners.aco.heuristics import GOAL_AWARE, heuristic_matrix, octile_to_goal
-from agv_aco.planners.aco.iterations import alpha_schedule, base_stats, kernel_seed, new_history, run_stats
-from agv_aco.planners.aco.kernels import seed_rng
+from agv_aco.planners.aco.limits import plus_limits
 from agv_aco.planners.aco.local_search import improve_path
 from agv_aco.planners.aco.pheromone import initial_pheromone
-from agv_aco.planners.aco.plus_kernels import greedy_walk, plus_ants, plus_deposit
+from agv_aco.planners.aco.plus_kernels import PlusParams, PlusTables, PlusWalk, greedy_walk, plus_ants, plus_deposit
+from agv_aco.planners.aco.skeleton import Iteration, StateSpace, run_colony
 from agv_aco.planners.result import PlanResult, make_result
 from agv_aco.validate import Bool, Choice, Int, Real, option
 
@@ -163,114 +163,122 @@ def _setup(grid: GridMap, d: np.ndarray, start: Cell, goal: Cell, c: PlusConfig,
     return grid.cached(key, make)
 
 
-def run_aco_plus(grid: GridMap, start: Cell, goal: Cell, config: PlusConfig = PLUS, seed: Any = None,
-                 name: str = "aco-plus") -> PlanResult:
-    """Run ``aco-plus`` under ``config`` (see the module docstring); history and stats as :func:`run_aco`."""
-    t0 = time.perf_counter()
-    c = config
-    check_resources(c, grid.height, grid.width)
-    rng_seed = kernel_seed(seed)
+class PlusSpace(StateSpace):
+    """aco-plus's cells: the pruned move graph, lazy evaporation, the local search, the deposit schedule, restarts."""
+
+    tolerance = 1e-9
+
+    def __init__(self, grid: GridMap, c: PlusConfig, rules_d: np.ndarray, d: np.ndarray, nb: np.ndarray,
+                 tables: PlusTables, params: PlusParams, tau0: np.ndarray, tmax: float, cap: float):
+        self.grid, self.c, self.rules_d, self.d, self.nb = grid, c, rules_d, d, nb
+        self.tables, self.params, self.tau0, self.tmax, self.cap = tables, params, tau0, tmax, cap
+        n = grid.n_cells
+        self.walk = PlusWalk(np.zeros(n, dtype=np.int32), np.zeros(n, dtype=np.int8), np.zeros(n, dtype=np.int32),
+                             np.zeros(n, dtype=np.int8))
+        self.ls = (np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int8))  # the local search's path and directions
+        self.scratch = (np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n, dtype=np.int64))  # mark, dist, prev
+        self.mark_base = 1
+        self.it_walk: tuple[np.ndarray, np.ndarray, float, int] = (self.walk.best_path, self.walk.best_dirs, np.inf, 0)
+        self.since = self.restarts = self.ant_steps = self.bounded_total = 0
+        self.ls_gain = self.ls_time = 0.0
+
+    def extra_history(self, iterations: int) -> dict[str, np.ndarray]:
+        return {"ant_best": np.full(iterations, np.inf), "restarts": np.zeros(iterations, dtype=np.int64)}
+
+    def iterate(self, it: int, alpha: float, best_length: float, hist: dict[str, np.ndarray]) -> Iteration:
+        c = self.c
+        bound = c.bound * best_length if c.bound > 0 else np.inf
+        arr, stuck, b_len, b_m, sum_len, backs, steps, n_bounded = plus_ants(self.tables, self.walk, self.params, it + 1,
+                                                                              alpha, bound)
+        self.bounded_total += n_bounded
+        self.ant_steps += steps
+        if arr == 0:
+            return Iteration(arr, stuck, backs, np.inf, sum_len)
+        hist["ant_best"][it] = b_len
+        it_path, it_dirs, it_len, it_m = self.walk.best_path, self.walk.best_dirs, b_len, b_m
+        if c.local_search > 0:
+            tl = time.perf_counter()
+            mark, dist, prev = self.scratch
+            it_len, it_m, _, self.mark_base = improve_path(self.d, self.nb, self.grid.width, it_path, b_m, b_len,
+                                                           c.local_search, c.ls_rounds, mark, self.mark_base, dist, prev,
+                                                           *self.ls)
+            self.ls_time += time.perf_counter() - tl
+            self.ls_gain += b_len - it_len
+            it_path, it_dirs = self.ls
+        self.it_walk = (it_path, it_dirs, it_len, it_m)
+        return Iteration(arr, stuck, backs, it_len, sum_len)
+
+    def keep(self) -> tuple[np.ndarray, np.ndarray]:
+        it_path, it_dirs, _, it_m = self.it_walk
+        return it_path[:it_m].astype(np.int64), it_dirs[: it_m - 1].copy()
+
+    def finish(self, it: int, walk: Iteration, improved: bool, best_length: float, best: Any,
+               hist: dict[str, np.ndarray]) -> None:
+        c, tb = self.c, self.tables
+        if walk.arrivals > 0:
+            use_gb = c.deposit == "global-best" or (c.deposit == "schedule" and (it + 1) % c.gb_every == 0)
+            if use_gb:
+                dep_path, dep_dirs, dep_len, dep_m = best[0], best[1], best_length, len(best[0])
+            else:
+                it_path, dep_dirs, dep_len, dep_m = self.it_walk
+                dep_path = it_path[:dep_m].astype(np.int64)
+            plus_deposit(tb.tau, tb.tstamp, tb.powk, it + 1, self.params.tmin, self.cap, dep_path, dep_dirs, dep_m,
+                         float(c.rho) * self.tmax * best_length / dep_len)
+        self.since = 0 if improved else self.since + 1
+        if c.restart_after and self.since >= c.restart_after and it + 1 < c.iterations:
+            tb.tau[:] = self.tau0
+            tb.tstamp[:] = it + 1
+            self.since = 0
+            self.restarts += 1
+            hist["restarts"][it] = 1
+
+    def totals(self) -> dict[str, Any]:
+        return {"local_search_time_s": self.ls_time, "ant_steps": int(self.ant_steps), "restarts": self.restarts,
+                "local_search_gain": float(self.ls_gain), "bounded_total": self.bounded_total}
+
+    def result(self, name: str, best: tuple[np.ndarray, np.ndarray], stats: dict[str, Any],
+               hist: dict[str, np.ndarray]) -> PlanResult:
+        cells = [self.grid.cell(int(i)) for i in best[0]]
+        problems = path_problems(self.grid, cells, bool(self.c.corner_cutting), moves=self.rules_d)
+        if problems:  # a bug, never expected: the kernels and the local search only take allowed moves
+            raise RuntimeError(f"aco-plus produced an invalid path: {problems[0]}")
+        return make_result(self.grid, name, cells, stats, history=hist)
+
+
+def plus_space(grid: GridMap, start: Cell, goal: Cell, c: PlusConfig, stats: dict[str, Any]) -> PlusSpace | str:
+    """aco-plus's tables for a run of ``c`` (the reason instead when the goal is unreachable)."""
     s, e = grid.index(start), grid.index(goal)
-    d = move_matrix(grid, bool(c.corner_cutting), c.dead_corners, e)
+    rules_d = move_matrix(grid, bool(c.corner_cutting), c.dead_corners, e)
     nb = neighbour_table(grid)
-    n = grid.n_cells
-    stats = base_stats(c, seed, rng_seed)
-    if not reachable(d, nb, s, e):
-        return unreachable_result(grid, name, stats, start, goal, c, t0)
+    if not reachable(rules_d, nb, s, e):
+        return unreachable_reason(start, goal, c)
     bounded = c.tau_min is not None
     tmin = float(c.tau_min) if bounded else 0.0
     tmax = float(c.tau_max) if bounded else 1.0
-    cap = float(c.tau_max) if bounded else np.inf
-    rules_d = d
     d, stats["pruned_cells"] = walk_moves(grid, start, goal, c)
     etab, tau0, info = _setup(grid, d, start, goal, c, tmin, tmax)
     # the octile distance left, read only by the optional bound
     hgoal = (grid.cached(("octile-to-goal", tuple(goal)), lambda: octile_to_goal(grid, goal)) if c.bound > 0
              else np.zeros(1))
     stats.update(copy.deepcopy(info))
-    meta = compact_moves(grid, d, nb, c, s, e)
-    offs = (DIRECTION_ROWS * grid.width + DIRECTION_COLS).astype(np.int64)
+    n = grid.n_cells
     pad = grid.width + 1
-    steplen = np.array([grid.cell_size * (SQRT2 if k % 2 == 0 else 1.0) for k in range(8)])
-    tau = tau0.copy()
-    n_it = c.iterations
-    powk = (1.0 - float(c.rho)) ** np.arange(n_it + 2, dtype=np.float64)
-    tstamp = np.zeros(n, dtype=np.int32)
-    alphas = alpha_schedule(n_it, c.alpha_max) if c.dynamic_alpha else np.full(n_it, float(c.alpha))
-    greedy = c.heuristic in GOAL_AWARE
-    wcache = np.zeros(n * 8, dtype=np.float32)  # float32: half the bytes per step; only the roulette reads it
-    wstamp = np.zeros(n, dtype=np.int32)
-    tabu = np.zeros((n + 2 * pad + 63) // 64 + 1, dtype=np.uint64)
-    marked = np.zeros(n, dtype=np.int32)
-    cur_path = np.zeros(n, dtype=np.int32)
-    cur_dirs = np.zeros(n, dtype=np.int8)
-    ib_path = np.zeros(n, dtype=np.int32)
-    ib_dirs = np.zeros(n, dtype=np.int8)
-    ls_path = np.zeros(n, dtype=np.int64)
-    ls_dirs = np.zeros(n, dtype=np.int8)
-    mark = np.zeros(n, dtype=np.int64)
-    dist = np.zeros(n)
-    prev = np.zeros(n, dtype=np.int64)
-    mark_base = 1
-    hist = {**new_history(n_it, alphas), "ant_best": np.full(n_it, np.inf), "restarts": np.zeros(n_it, dtype=np.int64)}
-    best_len, best_path, best_dirs = np.inf, None, None
-    since, restarts, ls_gain, ant_steps, ls_time, bounded_total = 0, 0, 0.0, 0, 0.0, 0
-    seed_rng(rng_seed)
-    t_setup = time.perf_counter()
-    for it in range(n_it):
-        bound = c.bound * best_len if c.bound > 0 else np.inf
-        arr, stuck, b_len, b_m, sum_len, backs, steps, n_bounded = plus_ants(
-            tau, tstamp, powk, it + 1, tmin, etab, meta, steplen, offs, pad, s, e, c.ants, float(alphas[it]), greedy,
-            bool(c.backtrack), wcache, wstamp, tabu, marked, cur_path, cur_dirs, ib_path, ib_dirs, hgoal, bound)
-        bounded_total += n_bounded
-        ant_steps += steps
-        hist["arrivals"][it], hist["stuck"][it], hist["backtracks"][it] = arr, stuck, backs
-        improved = False
-        if arr > 0:
-            hist["ant_best"][it] = b_len
-            hist["mean_length"][it] = sum_len / arr
-            it_path, it_dirs, it_len, it_m = ib_path, ib_dirs, b_len, b_m
-            if c.local_search > 0:
-                tl = time.perf_counter()
-                it_len, it_m, _, mark_base = improve_path(d, nb, grid.width, ib_path, b_m, b_len, c.local_search,
-                                                          c.ls_rounds, mark, mark_base, dist, prev, ls_path, ls_dirs)
-                ls_time += time.perf_counter() - tl
-                ls_gain += b_len - it_len
-                it_path, it_dirs = ls_path, ls_dirs
-            hist["iteration_best"][it] = it_len
-            if it_len < best_len - 1e-9:
-                best_len, improved = it_len, True
-                best_path, best_dirs = it_path[:it_m].astype(np.int64), it_dirs[: it_m - 1].copy()
-            use_gb = c.deposit == "global-best" or (c.deposit == "schedule" and (it + 1) % c.gb_every == 0)
-            if use_gb:
-                dep_path, dep_dirs, dep_len, dep_m = best_path, best_dirs, best_len, len(best_path)
-            else:
-                dep_path, dep_dirs, dep_len, dep_m = it_path[:it_m].astype(np.int64), it_dirs, it_len, it_m
-            plus_deposit(tau, tstamp, powk, it + 1, tmin, cap, dep_path, dep_dirs, dep_m,
-                         float(c.rho) * tmax * best_len / dep_len)
-        since = 0 if improved else since + 1
-        if c.restart_after and since >= c.restart_after and it + 1 < n_it:
-            tau[:] = tau0
-            tstamp[:] = it + 1
-            since = 0
-            restarts += 1
-            hist["restarts"][it] = 1
-        hist["best_so_far"][it] = best_len
-        hist["elapsed_s"][it] = time.perf_counter() - t0
-    stats.update(
-        run_stats(hist, t0, t_setup, time.perf_counter()), local_search_time_s=ls_time, ant_steps=int(ant_steps),
-        restarts=restarts, local_search_gain=float(ls_gain), ants=c.ants, iterations=n_it,
-        bounded_total=bounded_total,
-    )
-    if best_path is None:
-        return make_result(grid, name, [], stats, history=hist,
-                           reason=f"no ant reached the goal in {n_it} iterations of {c.ants} ants "
-                                  f"({stats['stuck_total']} got stuck)")
-    cells = [grid.cell(int(i)) for i in best_path]
-    problems = path_problems(grid, cells, bool(c.corner_cutting), moves=rules_d)
-    if problems:  # a bug, never expected: the kernels and the local search only take allowed moves
-        raise RuntimeError(f"aco-plus produced an invalid path: {problems[0]}")
-    return make_result(grid, name, cells, stats, history=hist)
+    tables = PlusTables(
+        tau0.copy(), np.zeros(n, dtype=np.int32), (1.0 - float(c.rho)) ** np.arange(c.iterations + 2, dtype=np.float64),
+        etab, compact_moves(grid, d, nb, c, s, e),
+        np.array([grid.cell_size * (SQRT2 if k % 2 == 0 else 1.0) for k in range(8)]),
+        (DIRECTION_ROWS * grid.width + DIRECTION_COLS).astype(np.int64),
+        np.zeros(n * 8, dtype=np.float32),  # float32: half the bytes per step; only the roulette reads it
+        np.zeros(n, dtype=np.int32), np.zeros((n + 2 * pad + 63) // 64 + 1, dtype=np.uint64), np.zeros(n, dtype=np.int32),
+        hgoal)
+    params = PlusParams(tmin, pad, int(s), int(e), int(c.ants), c.heuristic in GOAL_AWARE, bool(c.backtrack))
+    return PlusSpace(grid, c, rules_d, d, nb, tables, params, tau0, tmax, float(c.tau_max) if bounded else np.inf)
+
+
+def run_aco_plus(grid: GridMap, start: Cell, goal: Cell, config: PlusConfig = PLUS, seed: Any = None,
+                 name: str = "aco-plus") -> PlanResult:
+    """Run ``aco-plus`` under ``config`` (see the module docstring); history and stats as :func:`run_aco`."""
+    return run_colony(grid, start, goal, config, seed, name, plus_space, plus_limits)
 
 
 def greedy_local_search(grid: GridMap, start: Cell, goal: Cell, config: PlusConfig = PLUS) -> tuple[float, float]:

@@ -1,13 +1,54 @@
 """The numba kernels of ``aco-plus``: the ants' walk, the deposit with lazy evaporation, the greedy walk.
 
 :mod:`agv_aco.planners.aco.plus` builds their tables and runs the colony; these functions only take
-arrays, so they can be timed and tested on captured inputs.
+arrays, so they can be timed and tested on captured inputs. The ants' arrays travel in NamedTuples
+(:class:`PlusTables`, :class:`PlusWalk`, :class:`PlusParams`), which numba unpacks for free.
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
+
+
+class PlusTables(NamedTuple):
+    """What aco-plus's ants read and write: pheromone with its lazy-evaporation stamps, the move words, the caches."""
+
+    tau: np.ndarray  # (H*W, 8) float64
+    tstamp: np.ndarray  # (H*W,) int32: the iteration a cell's tau is up to date with
+    powk: np.ndarray  # (1 - rho)^k for k = 0..NC_max + 1
+    etab: np.ndarray  # (H*W, 8) eta^beta, 0 on forbidden moves
+    meta: np.ndarray  # (H*W,) uint16 move words (:func:`agv_aco.planners.aco.plus.compact_moves`)
+    steplen: np.ndarray  # (8,) step length per direction
+    offs: np.ndarray  # (8,) flat neighbour offset per direction
+    wcache: np.ndarray  # (H*W * 8,) float32 tau^alpha * eta^beta
+    wstamp: np.ndarray  # (H*W,) int32
+    tabu: np.ndarray  # uint64 bit set, padded by ``pad`` cells on both sides
+    marked: np.ndarray  # (H*W,) int32: the cells the current ant set in ``tabu``
+    hgoal: np.ndarray  # octile distance to the goal per cell (read only with a bound)
+
+
+class PlusWalk(NamedTuple):
+    """The current ant's walk and the iteration-best one."""
+
+    cur_path: np.ndarray  # (H*W,) int32
+    cur_dirs: np.ndarray  # (H*W,) int8
+    best_path: np.ndarray  # (H*W,) int32
+    best_dirs: np.ndarray  # (H*W,) int8
+
+
+class PlusParams(NamedTuple):
+    """The run's scalars the ants read."""
+
+    tmin: float
+    pad: int
+    start: int
+    goal: int
+    ants: int
+    goal_greedy: bool
+    backtrack: bool
 
 
 @numba.njit(cache=True)
@@ -23,8 +64,7 @@ def _refresh(tau, tstamp, cell, upto, powk, tmin):
 
 
 @numba.njit(cache=True)
-def plus_ants(tau, tstamp, powk, it, tmin, etab, meta, steplen, offs, pad, start, goal, ants, alpha, goal_greedy,
-              backtrack, wcache, wstamp, tabu, marked, cur_path, cur_dirs, best_path, best_dirs, hgoal, bound):
+def plus_ants(tables, walk, params, it, alpha, bound):
     """Let ``ants`` ants walk (roulette over tau^alpha * eta^beta, tabu list, lazy evaporation); keep the best.
 
     Iteration ``it`` (1-based) reads tau as of the end of iteration ``it - 1``. What keeps a step near
@@ -45,6 +85,9 @@ def plus_ants(tau, tstamp, powk, it, tmin, etab, meta, steplen, offs, pad, start
     ``hgoal`` (the octile distance left, a lower bound) exceeds ``bound``. Returns ``(arrivals, stuck,
     best_length, best_cells, sum_length, backtracks, steps, bounded)``.
     """
+    tau, tstamp, powk, etab, meta, steplen, offs, wcache, wstamp, tabu, marked, hgoal = tables
+    cur_path, cur_dirs, best_path, best_dirs = walk
+    tmin, pad, start, goal, ants, goal_greedy, backtrack = params
     arrivals = 0
     stuck = 0
     best_len = np.inf
