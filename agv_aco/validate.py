@@ -184,7 +184,8 @@ class Pair(Rule):
 
     def __init__(self, rule: Rule, what: str = "a pair"):
         self.rule = rule
-        self.text = f"{what} of {rule.text.removeprefix('a ').removeprefix('an ')}s"
+        noun, _, rest = rule.text.removeprefix("a ").removeprefix("an ").partition(" ")
+        self.text = f"{what} of {noun}s{' ' + rest if rest else ''}"  # "a pair of numbers in [0, 1]"
 
     def check(self, name: str, value: Any) -> tuple:
         if not _is_pair(value):

@@ -278,6 +278,77 @@ def test_every_import_of_a_project_module_resolves(project) -> None:
     assert not bad, "imports of project modules that do not exist:\n" + "\n".join(bad)
 
 
+# --- the shape of the planning core (issue 21) ---------------------------------------------------
+#: the longest plain (non-numba) function the project allows: a longer one holds several jobs
+MAX_FUNCTION_LINES = 80
+
+
+def _is_numba(node: ast.FunctionDef | ast.AsyncFunctionDef) -> bool:
+    """Decorated with ``numba.njit``/``numba.jit`` (or ``njit``/``jit``): kernels may be long, one loop per job."""
+    names = {ast.unparse(d.func if isinstance(d, ast.Call) else d) for d in node.decorator_list}
+    return bool(names & {"numba.njit", "numba.jit", "njit", "jit"})
+
+
+def long_functions(trees: Mapping[str, ast.AST], package: str, limit: int = MAX_FUNCTION_LINES) -> list[str]:
+    """``module:line name (N lines)`` of every non-numba function of ``package`` longer than ``limit`` lines
+    (decorators aside, docstring included)."""
+    return [f"{m}:{n.lineno} {n.name} ({n.end_lineno - n.lineno + 1} lines)" for m, tree in trees.items()
+            if in_package(m, package) for n in ast.walk(tree)
+            if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)) and not _is_numba(n)
+            and n.end_lineno - n.lineno + 1 > limit]
+
+
+def private_imports(trees: Mapping[str, ast.AST], package: str) -> list[str]:
+    """``from other_module import _name`` inside ``package``: a module's private names are its own."""
+    bad = []
+    for m, tree in trees.items():
+        if not in_package(m, package):
+            continue
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith(package):
+                bad += [f"{m}:{node.lineno} imports {alias.name} from {node.module}" for alias in node.names
+                        if alias.name.startswith("_") and not alias.name.startswith("__")]
+    return bad
+
+
+def heading_searches(tree: ast.AST) -> list[str]:
+    """Functions of a module that search (cell, heading) states: they take the turn table ``turn_ok`` or name states."""
+    return [n.name for n in ast.walk(tree) if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))
+            and ("turn_ok" in {a.arg for a in n.args.args} or "states" in n.name)]
+
+
+def test_no_plain_function_over_80_lines_in_agv_aco(project) -> None:
+    _, trees = project
+    bad = long_functions(trees, "agv_aco")
+    assert not bad, f"split these into parts of at most {MAX_FUNCTION_LINES} lines:\n" + "\n".join(bad)
+
+
+def test_agv_aco_imports_no_private_name_of_another_module(project) -> None:
+    _, trees = project
+    bad = private_imports(trees, "agv_aco")
+    assert not bad, "make the name public where it is shared:\n" + "\n".join(bad)
+
+
+def test_astar_holds_no_heading_search(project) -> None:
+    """The (cell, heading) search is agv_aco.planners.states, which A* and the ACO lattice both import."""
+    graph, trees = project
+    assert heading_searches(trees["agv_aco.planners.astar"]) == []
+    assert "search_states" in heading_searches(trees["agv_aco.planners.states"])
+    for user in ("agv_aco.planners.astar", "agv_aco.planners.aco.lattice"):
+        assert "agv_aco.planners.states" in {e.target for e in graph[user]}, user
+
+
+def test_shape_checkers_catch_a_synthetic_violation() -> None:
+    body = "\n".join(f"    x{i} = {i}" for i in range(81))
+    trees = {"agv_aco.core.a": ast.parse(f"def long():\n{body}\n\n@numba.njit(cache=True)\ndef kernel():\n{body}\n"
+                                         f"def short(turn_ok):\n    return 1\n"),
+             "agv_aco.core.b": ast.parse("from agv_aco.core.a import _hidden, __version__, short\n")}
+    assert long_functions(trees, "agv_aco") == ["agv_aco.core.a:1 long (82 lines)"]
+    assert long_functions(trees, "agv_aco", limit=100) == []
+    assert private_imports(trees, "agv_aco") == ["agv_aco.core.b:1 imports _hidden from agv_aco.core.a"]
+    assert heading_searches(trees["agv_aco.core.a"]) == ["short"]
+
+
 # --- the checkers catch violations --------------------------------------------------------------
 def _graph(edges: dict[str, list[str]]) -> dict[str, list[Edge]]:
     return {m: [Edge(m, t, i + 1) for i, t in enumerate(ts)] for m, ts in edges.items()}

@@ -53,10 +53,18 @@ class FootprintRule(Maybe):
         try:
             return super().parse(name, text)
         except ValueError as exc:
-            if "x" in t.lower() or "," in t:
+            if not _is_number(t):
                 raise
-            raise ValueError(f"{exc}: write the footprint as LENGTHxWIDTH, e.g. {name}=1.0x0.7 (in a list of specs a "
-                             f"comma splits the list, so {name}=1.0,0.7 is read as {name}=1.0 and a spec '0.7')") from None
+            raise ValueError(f"{exc}: in a list of specs a comma splits the list, so {name}=1.0,0.7 is read as "
+                             f"{name}=1.0 and a spec '0.7'; write the footprint as LENGTHxWIDTH: {name}=1.0x0.7") from None
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 FOOTPRINT_RULE = FootprintRule()

@@ -1,8 +1,11 @@
 """A* (octile heuristic) and Dijkstra over the move matrix D: the optimum under the same rules.
 
-Both run one numba kernel with an array-backed binary heap and lazy deletion. The octile
-distance is admissible and consistent for 8-connected moves with or without corner cutting, so
-A* returns an optimal path under any rule set expressed as a move matrix.
+Both run one numba kernel with an array-backed binary heap (:mod:`agv_aco.planners.heap`) and lazy
+deletion. The octile distance is admissible and consistent for 8-connected moves with or without corner
+cutting, so A* returns an optimal path under any rule set expressed as a move matrix. With a
+``footprint`` (the option group of :mod:`agv_aco.core.footprint_options`) they search (cell, heading)
+states instead (:func:`agv_aco.planners.states.search_states`). :func:`check_search_limits` refuses a
+search whose estimated memory is above ``max_memory_mb`` before anything is allocated.
 """
 
 from __future__ import annotations
@@ -28,13 +31,16 @@ from agv_aco.planners.result import PlanResult, make_result
 from agv_aco.planners.states import footprint_failure, footprint_moves, search_states, state_slots, states_to_plan, step_lengths
 from agv_aco.validate import Bool, Choice, Real, check_fields, option
 
-#: peak bytes per cell of a point-robot search (the move matrix D, its bit mask and temporaries, g, parent,
-#: closed, the heap), measured by ``scripts/bench_astar.py --memory``; the limit check uses it
-SEARCH_BYTES_PER_CELL = 330
-#: peak bytes per cell of the (cell, heading) search: up to 9 states per cell (g, parent, closed, the heap)
-#: on top of the point search's tables and the footprint tables
-STATE_BYTES_PER_CELL = 330 + 9 * 41
-DEFAULT_SEARCH_MEMORY_MB = 2048.0
+#: peak bytes per cell of a point-robot search (the move matrix D, its bit mask, g, parent, closed, the heap):
+#: measured 82 by the peak RSS of one corner-to-corner search on open and shelved 1200x1200 maps
+SEARCH_BYTES_PER_CELL = 100
+#: peak bytes per cell of the (cell, heading) search, as if every cell had 9 states (g, parent, closed: 17 bytes
+#: each) on top of the point search's tables and the footprint tables: measured 106 with free turns on an open
+#: map (one state per turn cell) and 251 with a turn cost on a shelved one (9 everywhere)
+STATE_BYTES_PER_CELL = SEARCH_BYTES_PER_CELL + 9 * 18
+#: the default limit: admits a point search on about 10.7 million cells (3,270 x 3,270), refuses a 4001 x 4002
+#: warehouse (about 1,530 MB)
+DEFAULT_SEARCH_MEMORY_MB = 1024.0
 
 
 @dataclass(frozen=True)
@@ -51,19 +57,22 @@ class SearchConfig:
         check_fields(self)
 
 
+def _bytes_per_cell(config: SearchConfig) -> int:
+    return SEARCH_BYTES_PER_CELL if config.footprint is None else STATE_BYTES_PER_CELL
+
+
 def estimate_search_memory(config: SearchConfig, n_cells: int) -> float:
     """Estimated peak memory (MB) of one A* or Dijkstra search on ``n_cells`` cells (the heading search: 9 states each)."""
-    per_cell = SEARCH_BYTES_PER_CELL if config.footprint is None else STATE_BYTES_PER_CELL
-    return n_cells * per_cell / 2**20
+    return n_cells * _bytes_per_cell(config) / 2**20
 
 
 def check_search_limits(config: SearchConfig, grid: GridMap) -> None:
-    """Refuse a search whose estimated memory is above ``max_memory_mb`` (before anything is allocated)."""
+    """Refuse a search whose estimated memory is above ``max_memory_mb``, before anything is allocated."""
     n = grid.n_cells
     memory = estimate_search_memory(config, n)
     if memory > config.max_memory_mb:
         what = "the (cell, heading) search" if config.footprint is not None else "the search"
-        fit = int(config.max_memory_mb * 2**20 / (memory * 2**20 / n))
+        fit = int(config.max_memory_mb * 2**20 // _bytes_per_cell(config))
         raise ValueError(f"{what} on a {grid.height}x{grid.width} map ({n:,} cells) needs about {memory:,.0f} MB, above "
                          f"the limit option max_memory_mb={config.max_memory_mb:g}; at most {fit:,} cells fit "
                          "(or raise max_memory_mb)")

@@ -21,8 +21,6 @@ from typing import Any
 
 from agv_aco.plain import write_text_atomic
 from agv_aco.planners import planner_info
-from agv_aco.planners.aco.colony import check_resources
-from agv_aco.planners.aco.config import AcoConfig
 from agv_aco.specs import parse_options, split_specs
 from agv_aco.validate import check_int, check_real, output_file
 from envs.cli.plan import parse_cell
@@ -233,17 +231,17 @@ def _check_env(case: MapCase, env_kwargs: dict[str, Any], drivers: dict[str, Any
 
 
 def _check_planner_limits(parsed: list[EvalSpec], cases: list[MapCase]) -> None:
-    """ACO work and memory of each ACO spec on the largest map, estimated before any run (named limits)."""
-    big = max(cases, key=lambda c: c.grid.height * c.grid.width)
+    """Each planner spec's own work and memory limits (``PlannerInfo.check_limits``) on every map, before any run."""
     for es in parsed:
         if es.kind != "planner":
             continue
-        config = planner_info(es.name).configure(es.options)
-        if isinstance(config, AcoConfig):
+        info = planner_info(es.name)
+        config = info.configure(es.options)
+        for case in cases:
             try:
-                check_resources(config, big.grid.height, big.grid.width)
+                info.check_limits(config, case.grid)
             except ValueError as exc:
-                raise ValueError(f"bad spec {es.text!r} on map {big.map_id}: {exc}") from None
+                raise ValueError(f"bad spec {es.text!r} on map {case.map_id}: {exc}") from None
 
 
 def _output_paths(out_text: str, summary_text: str | None) -> tuple[Path, Path | None]:
