@@ -156,10 +156,11 @@ AGV_ALLOWED: dict[str, set[str]] = {
     "maps": {"maps", "core", "foundation"},
     "planners": {"planners", "maps", "core", "foundation"},
     "experiments": {"experiments", "planners", "maps", "core", "foundation"},
+    "fleet": {"fleet", "planners", "maps", "core", "foundation"},  # multi-agent: nothing below imports it
     "plotting": {"core", "foundation"},
     "root": {"core", "maps", "planners"},  # agv_aco/__init__.py re-exports the public names
 }
-AGV_ROOMS = {"core", "maps", "planners", "experiments"}
+AGV_ROOMS = {"core", "maps", "planners", "experiments", "fleet"}
 AGV_FOUNDATION = {"validate", "plain", "specs", "stats"}
 
 
@@ -292,6 +293,9 @@ def test_checkers_catch_a_synthetic_violation() -> None:
     assert layer_violations(g, agv_group, AGV_ALLOWED, "agv_aco") == [
         "agv_aco.core.grid:1 (core) imports agv_aco.planners.astar (planners)"]
     assert layer_violations(g, envs_group, ENVS_ALLOWED, "envs") == ["envs.env:1 (sim) imports envs.cli (cli)"]
+    g2 = _graph({"agv_aco.planners.astar": ["agv_aco.fleet.instance"], "agv_aco.fleet.instance": ["agv_aco.planners.astar"]})
+    assert layer_violations(g2, agv_group, AGV_ALLOWED, "agv_aco") == [
+        "agv_aco.planners.astar:1 (planners) imports agv_aco.fleet.instance (fleet)"]
     g["agv_aco.planners.astar"] = [Edge("agv_aco.planners.astar", "agv_aco.core.grid", 1, typing_only=True)]
     assert find_cycle(g) is None  # an import under TYPE_CHECKING is no runtime cycle
     with pytest.raises(AssertionError, match="no layer"):
