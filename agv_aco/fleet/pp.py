@@ -1,0 +1,211 @@
+"""``pp``: prioritized planning, and ``pp:router=NAME``: route then schedule, the way AGV fleet managers work.
+
+Prioritized planning (Silver 2005; Erdmann and Lozano-Perez 1987): the agents are planned one after the
+other in a priority order, each by space-time A* (:mod:`agv_aco.fleet.space_time`) around the reservations
+of those before it. The first order puts the agents with the longest start-to-goal distance first; when
+an agent finds no path, the run restarts under a new random order (seeded) until one succeeds, the time
+limit passes or ``max_restarts`` is spent. The same seed gives the same orders, so a run that succeeds
+within its time gives the same paths.
+
+``router=NAME`` (openTCS and most fleet managers: a router, then a scheduler): each agent's route is
+planned once, alone, by the registered single-agent planner NAME (``aco-improved``, ``aco-plus``,
+``astar``, ...), seeded per agent; the schedule then only inserts waits: the space-time search may stay
+or advance along its route (:func:`~agv_aco.fleet.space_time.route_graph`), never leave it. The
+single-agent planners move 8-connected under the forbidden-grid rule; with the fleet's ``moves=4`` each
+diagonal step of a route is split into two straight steps through a side cell (both are free under the
+forbidden-grid rule; the side that keeps the previous heading is taken), so the route stays the same
+corridor. A planner that cuts corners (``corner_cutting=True``, e.g. ``aco-basic``) is refused: its
+routes would break the fleet's move rule.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from agv_aco.core.grid import Cell, GridMap
+from agv_aco.fleet.distances import goal_distances
+from agv_aco.fleet.instance import FleetInstance
+from agv_aco.fleet.registry import register_solver
+from agv_aco.fleet.result import FleetResult
+from agv_aco.fleet.space_time import Reservations, Workspace, cell_graph, route_graph, search
+from agv_aco.planners import plan, planner_info
+from agv_aco.validate import NONE_WORDS, Bool, Choice, Int, Real, Rule, check_fields, option
+
+#: bytes per space-time state of the search (stamp int32, time int32, parent int64)
+STATE_BYTES = 16
+
+
+class PlannerName(Rule):
+    """The name of a registered single-agent planner that keeps the fleet's move rule (no corner cutting)."""
+
+    text = "None or a registered planner name"
+
+    def parse(self, name: str, text: str) -> str | None:
+        return None if text.strip().lower() in NONE_WORDS else self.check(name, text.strip())
+
+    def check(self, name: str, value: Any) -> str | None:
+        if value is None:
+            return None
+        if not isinstance(value, str):
+            raise self.fail(name, value)
+        try:
+            info = planner_info(value)
+        except ValueError as exc:
+            raise ValueError(f"option {name}: {exc}") from None
+        if getattr(info.config, "corner_cutting", False):
+            raise ValueError(f"option {name}: planner {value!r} cuts obstacle corners (corner_cutting=True), which the "
+                             "fleet's move rule forbids; use aco-improved, aco-plus, astar or another forbidden-grid planner")
+        if getattr(info.config, "footprint", None) is not None:
+            raise ValueError(f"option {name}: planner {value!r} plans for a footprint; the fleet plans for points")
+        return value
+
+
+@dataclass(frozen=True)
+class PPConfig:
+    """The options of prioritized planning."""
+
+    router: str | None = option(None, PlannerName(),
+                                "route each agent with this single-agent planner, then only add waits (None: free space-time A*)")
+    order: str = option("distance", Choice("distance", "random"),
+                        "the first priority order: longest start-to-goal distance first, or a random one")
+    max_restarts: int = option(100_000, Int(0, 10**9), "new random priority orders tried after the first fails")
+    following: bool = option(False, Bool(), "keep a step's gap: never enter a cell in the step another agent leaves it")
+    max_expansions: int = option(5_000_000, Int(1, 10**10), "space-time states one agent's search may expand")
+    max_memory_mb: float = option(2048.0, Real(1.0), "refuse a search whose state arrays would exceed this (MB)")
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+
+def densify(route: list[Cell], grid: GridMap) -> list[Cell]:
+    """An 8-connected route as 4-connected steps: each diagonal through a free side cell (the previous heading's)."""
+    out = [tuple(route[0])]
+    prev = (0, 0)
+    for a, b in zip(route[:-1], route[1:], strict=True):
+        dr, dc = b[0] - a[0], b[1] - a[1]
+        if dr and dc:
+            vertical_first = (a[0] + dr, a[1])
+            horizontal_first = (a[0], a[1] + dc)
+            sides = (vertical_first, horizontal_first) if prev[1] == 0 and prev[0] != 0 else (horizontal_first, vertical_first)
+            side = next((s for s in sides if grid.is_free(s)), None)
+            if side is None:
+                raise ValueError(f"the route steps diagonally from {a} to {b} between two obstacles; it cannot be made "
+                                 "4-connected")
+            out.append(side)
+            prev = (b[0] - side[0], b[1] - side[1])
+        else:
+            prev = (dr, dc)
+        out.append(tuple(b))
+    return out
+
+
+def plan_routes(instance: FleetInstance, router: str, seed: int, deadline: float) -> tuple[list[list[Cell]] | None, str, dict]:
+    """Each agent's route alone by ``router`` (checked against the fleet's move rule); (None, reason) on failure."""
+    routes: list[list[Cell]] = []
+    t0 = time.perf_counter()
+    for i, (s, g) in enumerate(zip(instance.starts, instance.goals, strict=True)):
+        if time.perf_counter() > deadline:
+            return None, f"the time limit passed while routing: {i} of {instance.n_agents} agents routed by {router}", {}
+        agent_seed = int(np.random.SeedSequence([seed, i]).generate_state(1)[0])
+        res = plan(instance.grid, s, g, planner=router, seed=agent_seed)
+        if not res.success:
+            return None, f"router {router} found no route for agent {i} from {s} to {g}: {res.reason}", {}
+        route = [tuple(c) for c in res.path]
+        if instance.moves == 4:
+            route = densify(route, instance.grid)
+        for a, b in zip(route[:-1], route[1:], strict=True):
+            if not instance.move_allowed(a, b):
+                return None, (f"router {router}'s route for agent {i} steps from {a} to {b}, which "
+                              f"moves={instance.moves} forbids"), {}
+        routes.append(route)
+    stats = {"routing_s": time.perf_counter() - t0, "route_cost": int(sum(len(r) - 1 for r in routes))}
+    return routes, "", stats
+
+
+def _first_order(instance: FleetInstance, config: PPConfig, rng: np.random.Generator, lengths: np.ndarray) -> np.ndarray:
+    if config.order == "random":
+        return rng.permutation(instance.n_agents)
+    return np.argsort(-lengths, kind="stable")
+
+
+def run_pp(instance: FleetInstance, config: PPConfig, seed: int, deadline: float) -> FleetResult:
+    """Prioritized planning with restarts (see the module docstring)."""
+    k = instance.n_agents
+    w = instance.grid.width
+    n_cells = instance.grid.height * w
+    flat = lambda c: c[0] * w + c[1]  # noqa: E731
+    stats: dict[str, Any] = {}
+    if config.router is not None:
+        routes, reason, rstats = plan_routes(instance, config.router, seed, deadline)
+        if routes is None:
+            return FleetResult(False, "pp", [], reason, stats)
+        stats.update(rstats)
+        graphs = [route_graph(np.array([flat(c) for c in r], dtype=np.int64)) for r in routes]
+        lengths = np.array([len(r) - 1 for r in routes])
+    else:
+        dist = goal_distances(instance)
+        nb = instance.neighbour_table()
+        graphs = [cell_graph(nb, dist[i], flat(instance.starts[i]), flat(instance.goals[i])) for i in range(k)]
+        lengths = np.array([dist[i, flat(instance.starts[i])] for i in range(k)])
+    rng = np.random.default_rng(seed)
+    order = _first_order(instance, config, rng, lengths)
+    workspace = Workspace()
+    attempts, best, expansions = 0, 0, 0
+    why = "the time limit passed"
+    while True:
+        attempts += 1
+        res = Reservations(n_cells, horizon=int(lengths.max()) + 8)
+        paths: list[np.ndarray | None] = [None] * k
+        planned = 0
+        failed = None
+        for i in order:
+            if time.perf_counter() > deadline:
+                failed = "time"
+                break
+            states = graphs[i].succ.shape[0] * (max(res.last, 0) + 2)
+            if states * STATE_BYTES > config.max_memory_mb * 2**20:
+                failed = (f"agent {i}'s space-time search needs {states:,} states (~{states * STATE_BYTES / 2**20:.0f} MB), "
+                          f"more than max_memory_mb={config.max_memory_mb:g}")
+                break
+            cells, n_exp = search(graphs[i], res, int(i), w, instance.moves == 8, workspace, config.following,
+                                  max_expansions=config.max_expansions)
+            expansions += n_exp
+            if cells.size == 0:
+                failed = "budget" if n_exp > config.max_expansions else "blocked"
+                break
+            res.add_path(int(i), cells)
+            paths[i] = cells
+            planned += 1
+        best = max(best, planned)
+        if failed is None:
+            out = [[(int(c) // w, int(c) % w) for c in p] for p in paths]  # type: ignore[union-attr]
+            stats.update(attempts=attempts, expansions=expansions, order=[int(i) for i in order])
+            return FleetResult(True, "pp", out, "", stats)
+        if failed == "time":
+            why = "the time limit passed"
+            break
+        if failed not in ("budget", "blocked"):
+            why = failed
+            break
+        if attempts > config.max_restarts:
+            why = f"max_restarts={config.max_restarts} spent"
+            break
+        if time.perf_counter() > deadline:
+            break
+        order = rng.permutation(k)
+    stats.update(attempts=attempts, expansions=expansions, best_planned=best)
+    where = "along their routes " if config.router is not None else ""
+    return FleetResult(False, "pp", [], f"{why} after {attempts} priority order(s); the best planned {best} of {k} agents "
+                                        f"{where}without conflicts", stats)
+
+
+PP = PPConfig()
+register_solver("pp", run_pp, PP, seeded=True,
+                description="prioritized planning: space-time A* per agent around the reservations of those before it, "
+                            "restarts under seeded random orders; router=NAME: route by a single-agent planner, add only waits")
+
+__all__ = ["PP", "PPConfig", "densify", "plan_routes", "run_pp"]
