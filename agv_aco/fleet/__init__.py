@@ -5,6 +5,7 @@
 Importing this package imports the solver modules, which register themselves.
 """
 
+from agv_aco.fleet import cbs, lacam, pibt, pp  # noqa: E402, F401, I001  (the solvers register on import)
 from agv_aco.fleet.checker import Conflict, check_solution
 from agv_aco.fleet.distances import goal_distances
 from agv_aco.fleet.instance import FleetInstance, random_instance, warehouse_instance

@@ -1,0 +1,160 @@
+"""The ``lacam`` fleet solver: LaCAM with PIBT (and its swap) generating configurations, refined as LaCAM* until
+the time limit (lacam_kernels).
+
+The search is complete: it returns a solution if one exists within its memory and time, and its first
+solution usually comes after few nodes. With ``anytime=True`` (LaCAM*) it then spends the rest of
+``time_limit`` lowering the sum of loss, stopping early when its stack empties, which proves the solution
+optimal. Memory is budgeted before anything is allocated: the node tables take the configurations (K int32),
+priorities (K float64) and orders (K int32) of every high-level node, so ``max_memory_mb`` fixes how many
+nodes fit; running out is a result (``success=False`` if no solution yet), never a crash.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from agv_aco.fleet.distances import goal_distances
+from agv_aco.fleet.instance import FleetInstance
+from agv_aco.fleet.lacam_kernels import (
+    EXHAUSTED,
+    FOUND,
+    MEMORY,
+    S_EDGES,
+    S_GOAL,
+    S_ITERS,
+    S_KNOWN,
+    S_LL,
+    S_NODES,
+    S_PIBT_FAIL,
+    S_REWRITES,
+    STATE_SIZE,
+    backtrack,
+    lacam_search,
+)
+from agv_aco.fleet.pibt_kernels import degrees, seed_state
+from agv_aco.fleet.registry import register_solver
+from agv_aco.fleet.resources import MB, check_budget, distance_bytes
+from agv_aco.fleet.result import FleetResult, trim_paths
+from agv_aco.validate import Bool, Real, check_fields, option
+
+#: low-level (constraint) nodes, edges and stack entries allowed per high-level node
+LL_PER_NODE, EDGES_PER_NODE, STACK_PER_NODE = 24, 4, 4
+#: bytes of a low-level node (5 int32), an edge (3 int32), a stack and a rewrite-queue entry
+LL_BYTES, EDGE_BYTES, STACK_BYTES = 20, 12, 4
+#: the fewest high-level nodes a run needs room for
+MIN_NODES = 16
+#: the most high-level nodes (the int32 indices' range)
+MAX_NODES = 2**30
+#: kernel iterations between two looks at the clock: grown while a chunk takes under CHUNK_SECONDS
+CHUNK_SECONDS = 0.02
+
+
+@dataclass(frozen=True)
+class LacamConfig:
+    """Options of ``lacam``."""
+
+    anytime: bool = option(True, Bool(), "LaCAM*: after the first solution, lower its sum of loss until the time limit")
+    swap: bool = option(True, Bool(), "PIBT's swap operation in the configuration generator")
+    restart_rate: float = option(0.001, Real(0.0, 1.0), "chance that reaching a known configuration restarts at the root")
+    max_memory_mb: float = option(1024.0, Real(0.01, 1e6), "memory for the goal distances and the search's node tables (MB)")
+    max_work: float = option(2e10, Real(1.0, 1e15), "refuse a run whose goal distances need more cell visits (K x H*W)")
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+
+def node_bytes(k: int) -> int:
+    """Bytes per high-level node: configuration, priorities, order, scalars, hash slots, and its share of the pools."""
+    return 16 * k + 8 * 2 + 4 * 5 + 8 + 8 + 1 + LL_PER_NODE * LL_BYTES + EDGES_PER_NODE * EDGE_BYTES + \
+        (STACK_PER_NODE + 1) * STACK_BYTES
+
+
+def node_capacity(instance: FleetInstance, config: LacamConfig) -> int:
+    """How many high-level nodes fit in ``max_memory_mb`` beside the goal distances (refused below MIN_NODES)."""
+    k = instance.n_agents
+    per = node_bytes(k)
+    room = config.max_memory_mb * MB - distance_bytes(instance)
+    cap = int(min(room // per, MAX_NODES)) if room > 0 else 0
+    check_budget("lacam", instance, {f"{MIN_NODES} search nodes": MIN_NODES * per}, config.max_memory_mb,
+                 config.max_work, f"each search node takes {per / 1024:,.1f} kB")
+    return cap
+
+
+def run_lacam(instance: FleetInstance, config: LacamConfig, seed: int, deadline: float) -> FleetResult:
+    """LaCAM(*) until the first solution (``anytime=False``), proof of optimality, memory or ``deadline``."""
+    t0 = time.perf_counter()
+    cap = node_capacity(instance, config)
+    k = instance.n_agents
+    nb = instance.neighbour_table()
+    dist = goal_distances(instance)
+    w = instance.grid.width
+    starts = np.array([r * w + c for r, c in instance.starts], dtype=np.int32)
+    goals = np.array([r * w + c for r, c in instance.goals], dtype=np.int32)
+    deg = degrees(nb)
+    table_size = 1 << max(4, int(2 * cap - 1).bit_length())
+    a = {  # np.empty: pages are committed only as the search fills them
+        "cfg": np.empty((cap, k), dtype=np.int32), "prio": np.empty((cap, k)), "order": np.empty((cap, k), dtype=np.int32),
+        "g": np.empty(cap, dtype=np.int64), "h": np.empty(cap, dtype=np.int64), "par": np.empty(cap, dtype=np.int32),
+        "hashes": np.empty(cap, dtype=np.uint64), "table": np.full(table_size, -1, dtype=np.int32),
+        "q_head": np.empty(cap, dtype=np.int32), "q_tail": np.empty(cap, dtype=np.int32),
+        "adj": np.empty(cap, dtype=np.int32),
+        **{name: np.empty(cap * LL_PER_NODE, dtype=np.int32) for name in ("ll_parent", "ll_who", "ll_where", "ll_depth",
+                                                                          "ll_next")},
+        **{name: np.empty(cap * EDGES_PER_NODE, dtype=np.int32) for name in ("e_to", "e_next", "e_cost")},
+        "stack": np.empty(cap * STACK_PER_NODE, dtype=np.int32), "rq": np.empty(cap + 1, dtype=np.int32),
+        "inq": np.zeros(cap, dtype=np.bool_),
+    }
+    state = np.zeros(STATE_SIZE, dtype=np.int64)
+    state[S_GOAL] = -1
+    rng = seed_state(seed)
+    chunk, code, first_s, first_loss = 16, 0, None, None
+    history: list[tuple[float, int]] = []
+    while True:
+        t_chunk = time.perf_counter()
+        code = lacam_search(nb, deg, dist, starts, goals, config.swap, config.anytime, config.restart_rate, chunk, state,
+                            rng, a["cfg"], a["prio"], a["order"], a["g"], a["h"], a["par"], a["hashes"], a["table"],
+                            a["q_head"], a["q_tail"], a["adj"], a["ll_parent"], a["ll_who"], a["ll_where"],
+                            a["ll_depth"], a["ll_next"], a["e_to"], a["e_next"], a["e_cost"], a["stack"], a["rq"],
+                            a["inq"])
+        now = time.perf_counter()
+        goal = int(state[S_GOAL])
+        if goal >= 0:
+            loss = int(a["g"][goal])
+            if not history or history[-1][1] != loss:
+                history.append((now - t0, loss))
+        if code == FOUND:
+            first_s, first_loss = now - t0, int(a["g"][goal])
+            if not config.anytime:
+                break
+            continue
+        if code in (EXHAUSTED, MEMORY) or now >= deadline:
+            break
+        if now - t_chunk < CHUNK_SECONDS and chunk < 1 << 20:
+            chunk *= 2
+    goal = int(state[S_GOAL])
+    stats = {"nodes": int(state[S_NODES]), "low_level_nodes": int(state[S_LL]), "edges": int(state[S_EDGES]),
+             "iterations": int(state[S_ITERS]), "known_configurations": int(state[S_KNOWN]),
+             "generator_failures": int(state[S_PIBT_FAIL]), "rewrites": int(state[S_REWRITES]), "node_capacity": cap,
+             "first_solution_s": first_s, "first_sum_of_loss": first_loss,
+             "optimal": bool(goal >= 0 and code == EXHAUSTED), "loss_history": history}
+    if goal < 0:
+        if code == EXHAUSTED:
+            why = "the search space is exhausted: no solution exists"
+        elif code == MEMORY:
+            why = f"out of memory (max_memory_mb={config.max_memory_mb:g}: {cap:,} nodes)"
+        else:
+            why = "the time limit"
+        best = int((a["cfg"][: max(int(state[S_NODES]), 1)] == goals).sum(axis=1).max()) if state[S_NODES] else 0
+        return FleetResult(False, "lacam", [], f"lacam found no solution before {why} after {int(state[S_ITERS]):,} "
+                                               f"iterations and {int(state[S_NODES]):,} configurations; at best {best:,} "
+                                               f"of {k:,} agents were on their goals", stats)
+    configs = backtrack(goal, a["par"], a["cfg"])
+    cells = [[instance.grid.cell(int(v)) for v in configs[:, i]] for i in range(k)]
+    return FleetResult(True, "lacam", trim_paths(cells, instance.goals), "", stats)
+
+
+register_solver("lacam", run_lacam, LacamConfig(), seeded=True,
+                description="LaCAM with PIBT+swap, refined as LaCAM* within the time limit (Okumura AAAI 2023, IJCAI 2023)")
