@@ -242,9 +242,13 @@ def _instances(draw, max_agents: int = 12):
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(_instances(), st.sampled_from(["pp", "pp:following", "pp:router=astar", "pp:router=aco-improved"]))
+@given(_instances(), st.sampled_from(["pp", "pp:following", "pp:order=random", "pp:router=astar", "pp:router=aco-improved",
+                                     "pp:router=astar:reroute"]))
 def test_pp_never_returns_a_conflicting_solution(inst, spec):
-    options = {"following": True} if spec == "pp:following" else {"router": spec.split("=")[1]} if "=" in spec else {}
+    options: dict = {}
+    for part in spec.split(":")[1:]:
+        key, _, value = part.partition("=")
+        options[key] = True if not value else int(value) if value.isdigit() else value
     result = solve(inst, "pp", time_limit=2.0, seed=1, max_restarts=30, **options)
     if result.success:
         assert check_solution(inst, result.paths, following=options.get("following", False)) == []
@@ -295,3 +299,24 @@ def test_router_moves4_routes_are_legal_and_a_corner_cutter_is_refused():
         solve(inst, "pp", router="aco-basic")
     with pytest.raises(ValueError, match="unknown planner"):
         solve(inst, "pp", router="nope")
+
+
+def test_precedence_order_puts_starts_on_routes_first_and_goals_on_routes_last():
+    from agv_aco.fleet.pp import precedence_order
+    routes = [np.array([0, 1, 2, 3]), np.array([2, 9]), np.array([8, 3 + 0 * 1, 7])]
+    # agent 1 starts on 0's route: before 0; agent 0's goal (3) is on 2's route: 0 after 2... and 2 before 0
+    order = list(precedence_order(routes, np.array([3, 1, 2]), None))
+    assert order.index(1) < order.index(0) and order.index(2) < order.index(0)
+
+
+def test_reroute_serves_the_agents_waits_cannot():
+    grid = warehouse(shelf_rows=6, shelf_cols=4)
+    from agv_aco.fleet import warehouse_instance
+    inst = warehouse_instance(grid, 30, seed=0)
+    strict = solve(inst, "pp", time_limit=2.0, router="astar", max_restarts=20)
+    assert not strict.success and "along their routes" in strict.reason  # head-on routes in 1-cell aisles
+    fixed = solve(inst, "pp", time_limit=20.0, router="astar", reroute=True)
+    assert fixed.success and check_solution(inst, fixed.paths) == []
+    assert 0 < fixed.stats["rerouted"] < inst.n_agents
+    with pytest.raises(ValueError, match="reroute applies to router"):
+        solve(inst, "pp", reroute=True)

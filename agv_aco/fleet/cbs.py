@@ -25,6 +25,7 @@ import numpy as np
 from agv_aco.fleet.distances import goal_distances
 from agv_aco.fleet.instance import FleetInstance
 from agv_aco.fleet.registry import register_solver
+from agv_aco.fleet.resources import check_budget
 from agv_aco.fleet.result import FleetResult
 from agv_aco.fleet.space_time import Reservations, Workspace, cell_graph, search
 from agv_aco.validate import Int, Real, check_fields, option
@@ -39,7 +40,8 @@ class CBSConfig:
 
     max_nodes: int = option(200_000, Int(1, 10**9), "constraint-tree nodes expanded at most")
     max_expansions: int = option(5_000_000, Int(1, 10**10), "space-time states one low-level search may expand")
-    max_memory_mb: float = option(1024.0, Real(1.0), "refuse a low-level search whose arrays would exceed this (MB)")
+    max_memory_mb: float = option(1024.0, Real(1.0, 1e6), "refuse a low-level search whose arrays would exceed this (MB)")
+    max_work: float = option(2e10, Real(1.0, 1e15), "refuse a run whose goal distances need more cell visits (K x H*W)")
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -145,6 +147,9 @@ class _LowLevel:
 
 def run_cbs(instance: FleetInstance, config: CBSConfig, seed: int, deadline: float) -> FleetResult:
     """Conflict-based search (see the module docstring); ``seed`` is unused (CBS is deterministic)."""
+    n = instance.grid.n_cells
+    check_budget("cbs", instance, {"one low-level search": 16 * n * (2 * (instance.grid.height + instance.grid.width) + 2)},
+                 config.max_memory_mb, config.max_work, "CBS is for small instances")
     low = _LowLevel(instance, config)
     k = instance.n_agents
     w = instance.grid.width

@@ -2,10 +2,14 @@
 
 Prioritized planning (Silver 2005; Erdmann and Lozano-Perez 1987): the agents are planned one after the
 other in a priority order, each by space-time A* (:mod:`agv_aco.fleet.space_time`) around the reservations
-of those before it. The first order puts the agents with the longest start-to-goal distance first; when
-an agent finds no path, the run restarts under a new random order (seeded) until one succeeds, the time
-limit passes or ``max_restarts`` is spent. The same seed gives the same orders, so a run that succeeds
-within its time gives the same paths.
+of those before it. The default order is by *precedence* (:func:`precedence_order`): an agent whose start
+lies on another's route (its shortest path, or its router route) goes before it, since it must leave
+first; an agent whose goal lies on another's route goes after it, since it will sit there for good;
+cycles are cut at random and ties go to the longest start-to-goal distance. When an agent finds no
+path, the run restarts under a new order (precedence with random ties and random permutations in turn;
+random permutations with ``order=random``/``distance``), seeded, until one succeeds, the time limit passes or ``max_restarts``
+is spent. The same seed gives the same orders, so a run that succeeds within its time gives the same
+paths.
 
 ``router=NAME`` (openTCS and most fleet managers: a router, then a scheduler): each agent's route is
 planned once, alone, by the registered single-agent planner NAME (``aco-improved``, ``aco-plus``,
@@ -30,6 +34,7 @@ from agv_aco.core.grid import Cell, GridMap
 from agv_aco.fleet.distances import goal_distances
 from agv_aco.fleet.instance import FleetInstance
 from agv_aco.fleet.registry import register_solver
+from agv_aco.fleet.resources import check_budget
 from agv_aco.fleet.result import FleetResult
 from agv_aco.fleet.space_time import Reservations, Workspace, cell_graph, route_graph, search
 from agv_aco.planners import plan, planner_info
@@ -70,15 +75,21 @@ class PPConfig:
 
     router: str | None = option(None, PlannerName(),
                                 "route each agent with this single-agent planner, then only add waits (None: free space-time A*)")
-    order: str = option("distance", Choice("distance", "random"),
-                        "the first priority order: longest start-to-goal distance first, or a random one")
+    order: str = option("precedence", Choice("precedence", "distance", "random"),
+                        "priority: precedence (starts on others' routes first, goals on them last), longest distance "
+                        "first, or random; restarts: precedence with random ties and random orders in turn, else random orders")
     max_restarts: int = option(100_000, Int(0, 10**9), "new random priority orders tried after the first fails")
+    reroute: bool = option(False, Bool(), "with router: an agent whose route cannot be kept conflict-free by waits alone "
+                                          "is planned by free space-time A* instead (counted in stats['rerouted'])")
     following: bool = option(False, Bool(), "keep a step's gap: never enter a cell in the step another agent leaves it")
     max_expansions: int = option(5_000_000, Int(1, 10**10), "space-time states one agent's search may expand")
-    max_memory_mb: float = option(2048.0, Real(1.0), "refuse a search whose state arrays would exceed this (MB)")
+    max_memory_mb: float = option(2048.0, Real(1.0, 1e6), "memory for the goal distances and a search's state arrays (MB)")
+    max_work: float = option(2e10, Real(1.0, 1e15), "refuse a run whose goal distances need more cell visits (K x H*W)")
 
     def __post_init__(self) -> None:
         check_fields(self)
+        if self.reroute and self.router is None:
+            raise ValueError("option reroute applies to router=NAME (without a router every agent is free already)")
 
 
 def densify(route: list[Cell], grid: GridMap) -> list[Cell]:
@@ -126,10 +137,71 @@ def plan_routes(instance: FleetInstance, router: str, seed: int, deadline: float
     return routes, "", stats
 
 
-def _first_order(instance: FleetInstance, config: PPConfig, rng: np.random.Generator, lengths: np.ndarray) -> np.ndarray:
-    if config.order == "random":
-        return rng.permutation(instance.n_agents)
-    return np.argsort(-lengths, kind="stable")
+def shortest_route(nb: np.ndarray, dist: np.ndarray, start: int) -> np.ndarray:
+    """One shortest path (flat cells) from ``start`` down the goal distances ``dist`` (the first neighbour one closer)."""
+    out = [start]
+    u = start
+    while dist[u] > 0:
+        u = next(int(v) for v in nb[u, 1:] if v >= 0 and dist[v] == dist[u] - 1)
+        out.append(u)
+    return np.array(out, dtype=np.int64)
+
+
+def precedence_order(routes: list[np.ndarray], lengths: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
+    """A priority order from the routes: j before i when j starts on i's route, i before j when j's goal is on it.
+
+    Kahn's algorithm; ties by the longest route first (``rng`` None) or at random; a cycle is cut at the agent
+    with the fewest agents still before it."""
+    k = len(routes)
+    start_of = {int(r[0]): j for j, r in enumerate(routes)}
+    goal_of = {int(r[-1]): j for j, r in enumerate(routes)}
+    after: list[set[int]] = [set() for _ in range(k)]  # after[j]: agents that must come after j
+    for i, r in enumerate(routes):
+        for c in set(r.tolist()):
+            j = start_of.get(c)
+            if j is not None and j != i:
+                after[j].add(i)
+            j = goal_of.get(c)
+            if j is not None and j != i:
+                after[i].add(j)
+    before = np.zeros(k, dtype=np.int64)
+    for j in range(k):
+        for i in after[j]:
+            before[i] += 1
+    tie = rng.random(k) if rng is not None else -lengths.astype(float)
+    left = np.ones(k, dtype=bool)
+    order = []
+    while len(order) < k:
+        ready = np.flatnonzero(left & (before == 0))
+        if ready.size == 0:  # a cycle: the agent with the fewest still before it
+            cand = np.flatnonzero(left)
+            ready = cand[before[cand] == before[cand].min()]
+        j = int(ready[np.argmin(tie[ready])])
+        order.append(j)
+        left[j] = False
+        for i in after[j]:
+            before[i] -= 1
+    return np.array(order, dtype=np.int64)
+
+
+def free_graphs(instance: FleetInstance) -> list:
+    """Each agent's free space-time graph: the instance's cells and moves, the goal distance as heuristic."""
+    dist = goal_distances(instance)
+    nb = instance.neighbour_table()
+    w = instance.grid.width
+    return [cell_graph(nb, dist[i], s[0] * w + s[1], g[0] * w + g[1])
+            for i, (s, g) in enumerate(zip(instance.starts, instance.goals, strict=True))]
+
+
+def _order(config: PPConfig, routes: list[np.ndarray], lengths: np.ndarray, rng: np.random.Generator,
+           attempt: int) -> np.ndarray:
+    """The priority order of attempt 1, 2, ...: precedence alternates random ties with random permutations."""
+    first = attempt == 1
+    if config.order == "precedence" and attempt % 2 == 1:
+        return precedence_order(routes, lengths, None if first else rng)
+    if config.order == "distance" and first:
+        return np.argsort(-lengths, kind="stable")
+    return rng.permutation(len(routes))
 
 
 def run_pp(instance: FleetInstance, config: PPConfig, seed: int, deadline: float) -> FleetResult:
@@ -139,6 +211,9 @@ def run_pp(instance: FleetInstance, config: PPConfig, seed: int, deadline: float
     n_cells = instance.grid.height * w
     flat = lambda c: c[0] * w + c[1]  # noqa: E731
     stats: dict[str, Any] = {}
+    first_states = n_cells * (2 * (instance.grid.height + w) + 2)  # a search over one map-crossing time span
+    check_budget("pp", instance, {"space-time states of one search": first_states * STATE_BYTES}, config.max_memory_mb,
+                 config.max_work, "use fewer agents or a smaller map")
     if config.router is not None:
         routes, reason, rstats = plan_routes(instance, config.router, seed, deadline)
         if routes is None:
@@ -147,20 +222,25 @@ def run_pp(instance: FleetInstance, config: PPConfig, seed: int, deadline: float
         graphs = [route_graph(np.array([flat(c) for c in r], dtype=np.int64)) for r in routes]
         lengths = np.array([len(r) - 1 for r in routes])
     else:
-        dist = goal_distances(instance)
-        nb = instance.neighbour_table()
-        graphs = [cell_graph(nb, dist[i], flat(instance.starts[i]), flat(instance.goals[i])) for i in range(k)]
-        lengths = np.array([dist[i, flat(instance.starts[i])] for i in range(k)])
+        graphs = free_graphs(instance)
+        lengths = np.array([goal_distances(instance)[i, flat(instance.starts[i])] for i in range(k)])
+    if config.order == "precedence":
+        route_cells = [g.cell_of for g in graphs] if config.router is not None else \
+            [shortest_route(instance.neighbour_table(), goal_distances(instance)[i], flat(instance.starts[i]))
+             for i in range(k)]
+    else:
+        route_cells = [np.zeros(1, dtype=np.int64)] * k
     rng = np.random.default_rng(seed)
-    order = _first_order(instance, config, rng, lengths)
+    order = _order(config, route_cells, lengths, rng, 1)
     workspace = Workspace()
     attempts, best, expansions = 0, 0, 0
     why = "the time limit passed"
+    fallback = free_graphs(instance) if config.reroute else None
     while True:
         attempts += 1
         res = Reservations(n_cells, horizon=int(lengths.max()) + 8)
         paths: list[np.ndarray | None] = [None] * k
-        planned = 0
+        planned = rerouted = 0
         failed = None
         for i in order:
             if time.perf_counter() > deadline:
@@ -174,6 +254,11 @@ def run_pp(instance: FleetInstance, config: PPConfig, seed: int, deadline: float
             cells, n_exp = search(graphs[i], res, int(i), w, instance.moves == 8, workspace, config.following,
                                   max_expansions=config.max_expansions)
             expansions += n_exp
+            if cells.size == 0 and fallback is not None:
+                cells, n_exp = search(fallback[i], res, int(i), w, instance.moves == 8, workspace, config.following,
+                                      max_expansions=config.max_expansions)
+                expansions += n_exp
+                rerouted += 1
             if cells.size == 0:
                 failed = "budget" if n_exp > config.max_expansions else "blocked"
                 break
@@ -184,6 +269,8 @@ def run_pp(instance: FleetInstance, config: PPConfig, seed: int, deadline: float
         if failed is None:
             out = [[(int(c) // w, int(c) % w) for c in p] for p in paths]  # type: ignore[union-attr]
             stats.update(attempts=attempts, expansions=expansions, order=[int(i) for i in order])
+            if config.router is not None:
+                stats["rerouted"] = rerouted
             return FleetResult(True, "pp", out, "", stats)
         if failed == "time":
             why = "the time limit passed"
@@ -196,7 +283,7 @@ def run_pp(instance: FleetInstance, config: PPConfig, seed: int, deadline: float
             break
         if time.perf_counter() > deadline:
             break
-        order = rng.permutation(k)
+        order = _order(config, route_cells, lengths, rng, attempts + 1)
     stats.update(attempts=attempts, expansions=expansions, best_planned=best)
     where = "along their routes " if config.router is not None else ""
     return FleetResult(False, "pp", [], f"{why} after {attempts} priority order(s); the best planned {best} of {k} agents "
@@ -206,6 +293,7 @@ def run_pp(instance: FleetInstance, config: PPConfig, seed: int, deadline: float
 PP = PPConfig()
 register_solver("pp", run_pp, PP, seeded=True,
                 description="prioritized planning: space-time A* per agent around the reservations of those before it, "
-                            "restarts under seeded random orders; router=NAME: route by a single-agent planner, add only waits")
+                            "restarts under seeded orders; router=NAME: route by a single-agent planner, add only waits "
+                            "(reroute=true: free A* for the agents waits cannot serve)")
 
 __all__ = ["PP", "PPConfig", "densify", "plan_routes", "run_pp"]
