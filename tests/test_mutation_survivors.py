@@ -151,7 +151,7 @@ def _improve(path_cells, grid, radius=1, rounds=1):
     n = grid.n_cells
     path = np.array([grid.index(c) for c in path_cells], dtype=np.int64)
     out, dirs = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int8)
-    length = sum(math.hypot(a[0] - b[0], a[1] - b[1]) for a, b in zip(path_cells, path_cells[1:]))
+    length = sum(math.hypot(a[0] - b[0], a[1] - b[1]) for a, b in zip(path_cells, path_cells[1:], strict=False))
     best, m, used, _ = improve_path(d, nb, grid.width, path, len(path), length, radius, rounds, np.zeros(n, dtype=np.int64),
                                     1, np.zeros(n), np.zeros(n, dtype=np.int64), out, dirs)
     return best, [grid.cell(int(i)) for i in out[:m]], used

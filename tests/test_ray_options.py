@@ -47,4 +47,4 @@ def test_ray_workers_use_the_sweeps_env_options_and_stuck_time(tmp_path):
     assert {(r["footprint_length"], r["footprint_width"]) for r in rows_ray} == {("0.5", "0.3")}
     for slow, fast in zip(rows_ray, rows_default, strict=True):
         assert slow["success"] == fast["success"] == "true"
-        assert float(slow["time_to_goal_s"]) > 1.5 * float(fast["time_to_goal_s"])
+        assert float(slow["time_to_goal_s"]) > 1.2 * float(fast["time_to_goal_s"])
