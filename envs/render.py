@@ -31,8 +31,8 @@ TRACE = (160, 60, 200)
 AGV = (220, 40, 40)
 AGV_FRONT = (255, 220, 0)
 RAY = (255, 120, 120)
-PERSON = (0, 150, 150)
-OTHER_AGV = (120, 60, 160)
+PERSON = (230, 0, 200)  # moving obstacles: colours no static part of the scene uses
+OTHER_AGV = (150, 90, 20)
 _DISC_CORNERS = 16
 
 
@@ -176,6 +176,71 @@ def _disc(radius: int) -> tuple[np.ndarray, np.ndarray]:
 _DISCS = {r: _disc(r) for r in range(4)}
 
 
+def _stamp_flat(cols: np.ndarray, rows: np.ndarray, radius: int, H: int, W: int) -> np.ndarray:
+    """Flat pixel indices of :meth:`Canvas._stamp` on an H x W image (the same pixels, unordered)."""
+    dr, dc = _DISCS[radius] if radius in _DISCS else _disc(radius)
+    r = np.floor(rows).astype(np.int64)[:, None] + dr[None, :]
+    c = np.floor(cols).astype(np.int64)[:, None] + dc[None, :]
+    ok = (r >= 0) & (r < H) & (c >= 0) & (c < W)
+    return (r[ok] * W + c[ok]).ravel()
+
+
+def _segment_points(p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
+    """The sample points :meth:`Canvas.polyline` stamps along the pixel segments p0[k] -> p1[k]."""
+    seg = p1 - p0
+    n = np.maximum(2, np.ceil(np.hypot(seg[:, 0], seg[:, 1]) * 2).astype(int))
+    pts = [p0[k] + np.linspace(0.0, 1.0, n[k])[:, None] * seg[k] for k in range(len(seg))]
+    return np.concatenate(pts) if pts else np.empty((0, 2))
+
+
+class TraceLayer:
+    """The pixels of a driven trace, taken in piece by piece as the episode runs: :meth:`Canvas.polyline`'s pixels."""
+
+    def __init__(self, grid: GridMap, px: int, radius: int = 0):
+        self.h, self.l, self.px, self.radius = grid.shape[0], float(grid.cell_size), int(px), int(radius)
+        self.H, self.W = grid.shape[0] * self.px, grid.shape[1] * self.px
+        self._mask = np.zeros(self.H * self.W, dtype=bool)
+        self._idx: list[np.ndarray] = []
+        self._cache: np.ndarray | None = np.empty(0, dtype=np.int64)
+        self._n = 0  # trace points taken in
+        self._last: np.ndarray | None = None  # pixel coordinates of the last point taken in
+
+    def to_px(self, xy: np.ndarray) -> np.ndarray:
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        return np.column_stack((xy[:, 0] / self.l * self.px, (self.h - xy[:, 1] / self.l) * self.px))
+
+    def extend(self, trace: list | np.ndarray) -> None:
+        """Take in the trace points not seen yet (``trace`` is the whole episode's list so far)."""
+        n = len(trace)
+        if n <= self._n:
+            return
+        new = self.to_px(np.asarray(trace[self._n:n], dtype=float))
+        stamp = lambda q: _stamp_flat(q[:, 0], q[:, 1], self.radius, self.H, self.W)  # noqa: E731
+        if self._last is None:
+            idx = stamp(new[:1]) if n == 1 else np.empty(0, dtype=np.int64)
+            pts_from, pts_to = new[:-1], new[1:]
+        else:
+            idx = np.empty(0, dtype=np.int64)
+            pts_from, pts_to = np.vstack((self._last[None, :], new[:-1])), new
+        if len(pts_to):
+            idx = np.concatenate((idx, stamp(_segment_points(pts_from, pts_to))))
+        idx = np.unique(idx)
+        fresh = idx[~self._mask[idx]]
+        self._mask[fresh] = True
+        if len(fresh):
+            self._idx.append(fresh)
+            self._cache = None
+        self._last = new[-1]
+        self._n = n
+
+    def pixels(self) -> np.ndarray:
+        """Flat indices of every trace pixel so far."""
+        if self._cache is None:
+            self._cache = np.concatenate(self._idx) if self._idx else np.empty(0, dtype=np.int64)
+            self._idx = [self._cache]
+        return self._cache
+
+
 class SceneRenderer:
     """Frames of one episode: the static layer once, then the trace, rays and AGV per frame (same pixels as draw_scene).
 
@@ -199,61 +264,17 @@ class SceneRenderer:
         self._wp_px = None if waypoints is None else cv.to_px(waypoints)
         H, W = self.static.shape[:2]
         self._H, self._W = H, W
-        self._trace_mask = np.zeros(H * W, dtype=bool)
-        self._trace_idx: list[np.ndarray] = []
-        self._trace_cache: np.ndarray | None = np.empty(0, dtype=np.int64)
-        self._trace_n = 0  # trace points taken in
-        self._trace_last: np.ndarray | None = None  # pixel coordinates of the last point taken in
+        self.trace = TraceLayer(grid, px, radius=0)
 
     # --- pixel helpers ---------------------------------------------------------------------------
     def _stamp_idx(self, cols: np.ndarray, rows: np.ndarray, radius: int) -> np.ndarray:
         """Flat pixel indices of :meth:`Canvas._stamp` (the same pixels, unordered)."""
-        dr, dc = _DISCS[radius] if radius in _DISCS else _disc(radius)
-        r = np.floor(rows).astype(np.int64)[:, None] + dr[None, :]
-        c = np.floor(cols).astype(np.int64)[:, None] + dc[None, :]
-        ok = (r >= 0) & (r < self._H) & (c >= 0) & (c < self._W)
-        return (r[ok] * self._W + c[ok]).ravel()
-
-    @staticmethod
-    def _segment_points(p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
-        """The sample points :meth:`Canvas.polyline` stamps along the pixel segments p0[k] -> p1[k]."""
-        seg = p1 - p0
-        n = np.maximum(2, np.ceil(np.hypot(seg[:, 0], seg[:, 1]) * 2).astype(int))
-        pts = [p0[k] + np.linspace(0.0, 1.0, n[k])[:, None] * seg[k] for k in range(len(seg))]
-        return np.concatenate(pts) if pts else np.empty((0, 2))
+        return _stamp_flat(cols, rows, radius, self._H, self._W)
 
     # --- the trace -------------------------------------------------------------------------------
     def extend_trace(self, trace: list | np.ndarray) -> None:
         """Take in the trace points not seen yet (``trace`` is the whole episode's list so far)."""
-        n = len(trace)
-        if n <= self._trace_n:
-            return
-        new = self.canvas.to_px(np.asarray(trace[self._trace_n:n], dtype=float))
-        if self._trace_last is None:
-            idx = self._stamp_idx(new[:1, 0], new[:1, 1], 0) if n == 1 else np.empty(0, dtype=np.int64)
-            pts_from = new[:-1]
-            pts_to = new[1:]
-        else:
-            idx = np.empty(0, dtype=np.int64)
-            pts_from = np.vstack((self._trace_last[None, :], new[:-1]))
-            pts_to = new
-        if len(pts_to):
-            q = self._segment_points(pts_from, pts_to)
-            idx = np.concatenate((idx, self._stamp_idx(q[:, 0], q[:, 1], 0)))
-        idx = np.unique(idx)
-        fresh = idx[~self._trace_mask[idx]]
-        self._trace_mask[fresh] = True
-        if len(fresh):
-            self._trace_idx.append(fresh)
-            self._trace_cache = None
-        self._trace_last = new[-1]
-        self._trace_n = n
-
-    def _trace_pixels(self) -> np.ndarray:
-        if self._trace_cache is None:
-            self._trace_cache = np.concatenate(self._trace_idx) if self._trace_idx else np.empty(0, dtype=np.int64)
-            self._trace_idx = [self._trace_cache]
-        return self._trace_cache
+        self.trace.extend(trace)
 
     # --- one frame -------------------------------------------------------------------------------
     def frame(self, next_index: int, n_next: int, pose: tuple[float, float, float] | None, rays: np.ndarray | None,
@@ -267,14 +288,14 @@ class SceneRenderer:
             p = self._wp_px[i0:i0 + n_next]
             if len(p):
                 flat[self._stamp_idx(p[:, 0], p[:, 1], 3)] = NEXT
-        flat[self._trace_pixels()] = TRACE
+        flat[self.trace.pixels()] = TRACE
         if pose is not None:
             x, y, th = pose
             length, width = footprint
             if rays is not None and len(rays):
                 ends = np.column_stack((x + rays * np.cos(th + angles), y + rays * np.sin(th + angles)))
                 p0 = np.repeat(self.canvas.to_px(np.array([(x, y)])), len(ends), axis=0)
-                q = self._segment_points(p0, self.canvas.to_px(ends))
+                q = _segment_points(p0, self.canvas.to_px(ends))
                 flat[self._stamp_idx(q[:, 0], q[:, 1], 0)] = RAY
             self.canvas.img = img
             try:

@@ -7,6 +7,7 @@ import math
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from PIL import Image
 
@@ -17,6 +18,14 @@ from envs.eval.rollout import COLUMNS, rollout
 ROOT = Path(__file__).resolve().parents[1]
 WAREHOUSE = str(ROOT / "maps" / "warehouse-24x24.map")
 CORRIDOR = str(ROOT / "maps" / "dead-ends-10x12.map")
+
+
+def _title_rows(im) -> int:
+    """Rows of the title band above the map: the rows before the first row with the map's colours."""
+    from envs.render import FREE
+
+    rgb = np.asarray(im.convert("RGB"))
+    return int(np.argmax((rgb == FREE).all(axis=2).any(axis=1)))
 
 
 def _same(a, b) -> bool:
@@ -30,11 +39,12 @@ def test_the_issue_command_writes_a_gif_and_prints_the_evaluate_row(tmp_path, ca
     text = capsys.readouterr().out
     assert "reached the goal" in text and f"video: {out}" in text
     with Image.open(out) as im:
-        assert im.n_frames >= 20 and im.size == (480, 480)
+        assert im.n_frames >= 20 and im.size[0] == 480 and im.size[1] > 480  # the map, a title band and a legend
         im.seek(im.n_frames - 1)
         last = im.convert("RGB")
-    # the last frame shows the AGV (red) on the goal cell, bottom right: what "success" says
-    red = [(x, y) for x in range(400, 480) for y in range(400, 480) if last.getpixel((x, y)) == (220, 40, 40)]
+    top = _title_rows(last)
+    # the last frame shows the AGV (red) on the goal cell, bottom right of the map: what "success" says
+    red = [(x, y) for x in range(400, 480) for y in range(top + 400, top + 480) if last.getpixel((x, y)) == (220, 40, 40)]
     assert red
 
 
@@ -44,6 +54,7 @@ def test_drive_row_is_evaluates_row(capsys) -> None:
     case = file_cases([CORRIDOR], "random", 3)[0]
     ref = rollout(case.grid, case.start, case.goal, "astar", 3, map_id=case.map_id,
                   env_kwargs={"footprint": (0.6, 0.4)}).to_row()
+    ref["task"] = case.task  # as evaluate's sweep sets it from the map case
     assert list(row) == COLUMNS
     bad = [k for k in COLUMNS if k not in ("wall_time_s", "plan_time_s") and not _same(ref[k], row[k])]
     assert not bad, [(k, ref[k], row[k]) for k in bad]
@@ -57,7 +68,7 @@ def test_recording_does_not_change_the_numbers(tmp_path, capsys) -> None:
     recorded = json.loads(capsys.readouterr().out)
     assert all(_same(plain[k], recorded[k]) for k in COLUMNS if k not in ("wall_time_s", "plan_time_s"))
     with Image.open(tmp_path / "a.gif") as im:  # every step at --speed 1 --fps 10 (0.1 s steps)
-        assert im.n_frames == round(plain["sim_time_s"] / 0.1) + 1 and im.size == (120, 120)
+        assert im.n_frames == round(plain["sim_time_s"] / 0.1) + 1 and im.size[0] == 120
 
 
 def test_mp4_without_an_encoder_is_refused_before_driving(tmp_path, monkeypatch, capsys) -> None:
@@ -102,12 +113,10 @@ def test_version_prints_the_version(capsys) -> None:
 
 
 def test_frames_are_kept_as_exact_palette_indices() -> None:
-    import numpy as np
-
-    from envs.cli.drive import to_indices, to_rgb
+    from envs.cli.video import PALETTE, to_indices, to_rgb
     from envs.env import AGVGridEnv
 
-    env = AGVGridEnv(render_mode="rgb_array", render_cell_px=8)
+    env = AGVGridEnv(render_mode="rgb_array", render_cell_px=8, dynamic_obstacles=3)
     env.reset(seed=0)
     for _ in range(30):
         env.step(np.array([0.6, 0.3]))
@@ -115,5 +124,5 @@ def test_frames_are_kept_as_exact_palette_indices() -> None:
     idx = to_indices(frame)
     assert idx.dtype == np.uint8 and idx.shape == frame.shape[:2] and np.array_equal(to_rgb(idx), frame)
     odd = frame.copy()
-    odd[0, 0] = (1, 2, 3)  # a colour outside the palette: the frame stays RGB
-    assert to_indices(odd) is odd
+    odd[0, 0] = (1, 2, 3)  # a colour outside the palette: the nearest one (black)
+    assert tuple(PALETTE[to_indices(odd)[0, 0]]) == (0, 0, 0)

@@ -8,6 +8,7 @@ reproducible; ``progress=True`` shows a tqdm bar on stderr.
 from __future__ import annotations
 
 import gc
+import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -150,8 +151,7 @@ def table2(grid: GridMap, start: Cell, goal: Cell, seeds: int | Sequence[int] = 
     io = {"ants": ants, "iterations": iterations, **(improved_options or {})}
     warm_up(grid, start, goal, [basic, improved, *extra])
     bar = _bar(len(seed_list) * (2 + len(extra)), progress, "table 2")
-    b = run_seeds(grid, start, goal, basic, seed_list, bar, **bo)
-    i = run_seeds(grid, start, goal, improved, seed_list, bar, **io)
+    b, i = run_interleaved(grid, start, goal, (basic, bo), (improved, io), seed_list, bar)
     ex = {name: run_seeds(grid, start, goal, name, seed_list, bar, ants=ants, iterations=iterations) for name in extra}
     bar.close()
     opt = {"basic_rules": astar_optimum(grid, start, goal, _rules(basic, bo)),
@@ -167,10 +167,69 @@ def table2(grid: GridMap, start: Cell, goal: Cell, seeds: int | Sequence[int] = 
                "astar_basic_rules": opt["basic_rules"] if key == "length" else float("nan"),
                "astar_improved_rules": opt["improved_rules"] if key == "length" else float("nan"),
                "basic_median": _median(b.values(key)), "improved_median": _median(i.values(key))}
+        if key in TIMING:  # machine time: the median of the per-seed ratios, with its interval
+            pr = paired_ratio(b.values(key), i.values(key))
+            row.update(ratio=pr["median"], ratio_low=pr["low"], ratio_high=pr["high"], ratio_pairs=pr["pairs"],
+                       ratio_kind="median of paired per-seed ratios", resolved=pr["resolved"])
+        else:
+            row.update(ratio_low=float("nan"), ratio_high=float("nan"), ratio_pairs=0, ratio_kind="ratio of the means",
+                       resolved=True)
         for name, rs in ex.items():
             row[f"{name}_mean"], row[f"{name}_std"] = _stats(rs.values(key))
         rows.append(row)
     return Table2(rows, b, i, opt, ex)
+
+
+#: the indicators measured in machine time: reported as paired per-seed ratios with an interval
+TIMING = ("time_to_stable_s", "run_time_s")
+
+
+def run_interleaved(grid: GridMap, start: Cell, goal: Cell, first: tuple[str, dict[str, Any]],
+                    second: tuple[str, dict[str, Any]], seeds: Sequence[int], progress: Any = None) -> tuple[RunSet, RunSet]:
+    """Both planners on each seed in turn, the order alternating seed by seed (first, second; second, first; ...).
+
+    A slow spell of the machine (other load, a frequency change) then lands on both runs of a pair,
+    not on one planner's whole block, so the per-seed time ratios compare like with like.
+    """
+    out: dict[int, list[PlanResult]] = {0: [], 1: []}
+    for k, s in enumerate(int(x) for x in seeds):
+        for j in ((0, 1) if k % 2 == 0 else (1, 0)):
+            name, opts = (first, second)[j]
+            out[j].append(run_seeds(grid, start, goal, name, [s], progress, **opts).results[0])
+    seed_list = [int(x) for x in seeds]
+    return (RunSet(first[0], dict(first[1]), seed_list, out[0]), RunSet(second[0], dict(second[1]), seed_list, out[1]))
+
+
+def median_interval(v: np.ndarray, level: float = 0.95) -> tuple[float, float]:
+    """The distribution-free (order-statistic) interval for the median: [x_(k), x_(n+1-k)], binomial coverage >= level.
+
+    NaN when n is too small for that coverage (n < 6 at 95%).
+    """
+    x = np.sort(np.asarray(v, dtype=float)[np.isfinite(v)])
+    n = len(x)
+    alpha = (1.0 - level) / 2.0
+    k, cdf = 0, 0.0  # the largest k with P(Binom(n, 1/2) <= k - 1) <= alpha
+    for j in range(n + 1):
+        cdf += math.comb(n, j) / 2.0 ** n
+        if cdf > alpha:
+            k = j
+            break
+    if k == 0:
+        return float("nan"), float("nan")
+    return float(x[k - 1]), float(x[n - k])
+
+
+def paired_ratio(basic: np.ndarray, improved: np.ndarray, level: float = 0.95) -> dict[str, Any]:
+    """Per-seed ratios improved / basic (pairs with both finite and basic > 0): median, its interval, resolved.
+
+    ``resolved`` is False when the interval contains 1 (or cannot be formed): the data do not say which is faster.
+    """
+    b, i = np.asarray(basic, dtype=float), np.asarray(improved, dtype=float)
+    ok = np.isfinite(b) & np.isfinite(i) & (b > 0)
+    r = i[ok] / b[ok]
+    low, high = median_interval(r, level)
+    resolved = bool(np.isfinite(low) and (high < 1.0 or low > 1.0))
+    return {"median": _median(r), "low": low, "high": high, "pairs": int(ok.sum()), "resolved": resolved}
 
 
 def _median(v: np.ndarray) -> float:

@@ -1,72 +1,61 @@
 """`agv-aco drive`: plan on a map, drive the path in the simulator, print the run's metrics, write an animation.
 
 The run is :func:`envs.eval.rollout.rollout`, the same as one row of ``agv-aco evaluate`` on the same
-map file, planner spec, task and seed (same numbers); the frames are the env's ``rgb_array``
-frames (map, planned path, next waypoints, driven trajectory, rays, the AGV's footprint), taken
-while it drives. GIFs are written by Pillow, MP4s by imageio-ffmpeg or moviepy (``pip install
-'agv-aco[video]'``); a missing encoder is refused before driving.
+map file, planner spec (local planner, replanning and policies included), task and seed: same numbers,
+with or without ``--video``/``--show``, whose recorder only watches the run (:mod:`envs.cli.video`:
+the env's ``rgb_array`` frames with the driven trace on top, a title, a clock and a legend, streamed
+to the writer). GIFs are written by Pillow, MP4s by imageio-ffmpeg or moviepy (``pip install
+'agv-aco[video]'``); a missing encoder, an existing file (without ``--overwrite``) and a folder that
+takes no file are refused before driving; the file appears only when complete.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
+import os
+import signal
 import sys
+import threading
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from agv_aco.maps import default_map
+from agv_aco.plain import replace_atomically
 from agv_aco.validate import Int, Real, check_seed, output_file
 from envs.cli.evaluate import run_env_kwargs
 from envs.cli.plan import parse_cell, seed_arg
+from envs.cli.video import FrameRecorder, GifStream, Mp4Stream, WindowSink
 from envs.config import EnvConfig
 from envs.eval.cases import MapCase, file_cases, task_case
-from envs.eval.drivers import driver_factory
+from envs.eval.manifest import load_drivers
 from envs.eval.rollout import COLUMNS, RolloutRecord, rollout
 from envs.eval.specs import check_specs
-from envs.render import AGV, AGV_FRONT, BLOCKED, FREE, GOAL, GRID, NEXT, PATH, RAY, START, TRACE, has_display
+from envs.render import has_display
 
 VIDEO_SUFFIXES = (".gif", ".mp4")
-#: the colours of the env's frames: a GIF palette that keeps them exactly
-PALETTE = (FREE, BLOCKED, GRID, PATH, NEXT, GOAL, START, TRACE, AGV, AGV_FRONT, RAY)
-_PAL = np.array(PALETTE, dtype=np.uint8)
-_KEYS = (_PAL[:, 0].astype(np.int64) << 16) | (_PAL[:, 1].astype(np.int64) << 8) | _PAL[:, 2]
-_ORDER = np.argsort(_KEYS)
-
-
-def to_indices(frame: np.ndarray) -> np.ndarray:
-    """An RGB frame as (H, W) uint8 indices into :data:`PALETTE` (a third of the memory); RGB if a colour is not in it."""
-    key = (frame[..., 0].astype(np.int64) << 16) | (frame[..., 1].astype(np.int64) << 8) | frame[..., 2]
-    pos = np.searchsorted(_KEYS[_ORDER], key).clip(0, len(_KEYS) - 1)
-    idx = _ORDER[pos]
-    if not np.array_equal(_KEYS[idx], key):
-        return frame
-    return idx.astype(np.uint8)
-
-
-def to_rgb(frame: np.ndarray) -> np.ndarray:
-    """The RGB frame back from :func:`to_indices`."""
-    return _PAL[frame] if frame.ndim == 2 else frame
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register ``agv-aco drive`` on the subcommand parsers."""
     p = sub.add_parser(
         "drive", help="plan, drive the AGV in the simulator, print the run's metrics and write a GIF/MP4",
-        description="Plan a path on MAP with the planner spec, drive it with the pure-pursuit tracker in the pymunk "
-                    "AGV simulator and print the run's metrics: the row `agv-aco evaluate` writes for the same map "
-                    "file, spec, task and seed. --video writes an animation of the run (the map, the planned path, "
-                    "the next waypoints, the driven trajectory, the rays and the AGV's footprint). Start and goal: "
+        description="Plan a path on MAP with the planner spec, drive it (pure pursuit, or the spec's local planner or "
+                    "policy) in the pymunk AGV simulator and print the run's metrics: the row `agv-aco evaluate` writes "
+                    "for the same map file, spec, task and seed. --video writes an animation of the run (the map, the "
+                    "planned path, the next waypoints, the driven trace, the rays, the AGV's footprint, the moving "
+                    "obstacles; a title with the spec, a clock and a legend), refusing an existing file unless "
+                    "--overwrite; the file appears only when complete. Start and goal: "
                     "--start/--goal cells, or --task corners (default: the free cells nearest the corners in the "
                     "largest region) or random (seeded by --seed, as evaluate's --task random).",
     )
     p.add_argument("map", metavar="MAP", help="map file (MovingAI .map or 0/1 text), or 'default' for the built-in map")
-    p.add_argument("--planner", default="aco-improved",
-                   help="planner spec NAME[:key=value...] (or a driver spec PREFIX:ARG[:key=value...]); "
-                        "default aco-improved")
+    p.add_argument("--planner", default="astar",
+                   help="planner spec NAME[:key=value...] (e.g. astar:local=dwa), or a driver spec PREFIX:ARG[:key=value...] "
+                        "(ppo:MODEL.zip); default astar, as plan")
     p.add_argument("--start", type=parse_cell, help="start cell ROW,COL (overrides --task)")
     p.add_argument("--goal", type=parse_cell, help="goal cell ROW,COL (overrides --task)")
     p.add_argument("--task", choices=["corners", "random"], default="corners",
@@ -75,13 +64,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--footprint", default="0.6,0.4", help="AGV LENGTH,WIDTH in m (default 0.6,0.4)")
     p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
                    help="extra AGVGridEnv argument, repeatable (e.g. --env max_speed=2 --env time_limit=200)")
+    p.add_argument("--dynamic", default=None, metavar="N",
+                   help="N moving obstacles (shorthand for --env dynamic_obstacles=N, as evaluate)")
     p.add_argument("--stuck-time", default="8", help="end the run as stuck after this many simulated seconds "
                                                       "without progress (default 8, as evaluate)")
-    p.add_argument("--video", metavar="OUT.gif|OUT.mp4", help="write an animation of the run")
+    p.add_argument("--video", metavar="OUT.gif|OUT.mp4",
+                   help="write an animation of the run (streamed to a temporary file beside it, renamed when complete)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --video file")
     p.add_argument("--fps", default="20", help="frames per second of the animation (default 20)")
     p.add_argument("--speed", default="4", help="simulated seconds per second of animation (default 4)")
     p.add_argument("--px", default=None, help="pixels per cell (default: about 480 pixels across the map, 4..24)")
-    p.add_argument("--show", action="store_true", help="play the animation in a window (says so when there is no display)")
+    p.add_argument("--show", action="store_true",
+                   help="play the animation in a window while driving (says so when there is no display)")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     p.set_defaults(func=run)
 
@@ -114,149 +108,130 @@ def _case(map_arg: str, task: str, seed: int, start: Any, goal: Any) -> MapCase:
     return task_case(default_map(), "default-20x20", task, seed, start, goal)
 
 
-# --- recording -----------------------------------------------------------------------------------------
-class FrameRecorder:
-    """A driver for :func:`rollout` that drives with ``inner`` (default: pure pursuit) and keeps every k-th frame."""
-
-    def __init__(self, every: int, px: int, inner: Any = None, planner: str = "astar"):
-        self.every, self.inner = every, inner
-        self.needs_plan = True if inner is None else bool(inner.needs_plan)
-        self.planner = planner if inner is None else getattr(inner, "planner", "astar")
-        self.env_kwargs = {**(getattr(inner, "env_kwargs", None) or {}), "render_mode": "rgb_array", "render_cell_px": px}
-        self.frames: list[np.ndarray] = []
-        self.env: Any = None
-        self._steps = 0
-
-    def bind(self, env: Any) -> None:
-        from envs.tracking import PurePursuit
-
-        self.env = env
-        if self.inner is None:
-            self.inner = PurePursuit.from_env(env)
-        elif hasattr(self.inner, "bind"):
-            self.inner.bind(env)
-
-    def reset(self) -> None:
-        self.inner.reset()
-        self.frames, self._steps = [to_indices(self.env.render())], 0
-
-    def act(self, obs: Any) -> Any:
-        if self._steps and self._steps % self.every == 0:
-            self.frames.append(to_indices(self.env.render()))
-        self._steps += 1
-        return self.inner.act(obs) if hasattr(self.inner, "act") else self.inner(obs)
-
-    def finish(self) -> None:
-        """Take the frame after the last step: the run's end (frames are taken before each step)."""
-        if self.env is not None and self._steps:
-            self.frames.append(to_indices(self.env.render()))
-
-
-# --- writing -------------------------------------------------------------------------------------------
-def write_gif(path: Path, frames: list[np.ndarray], fps: int) -> None:
-    """An animated GIF of the frames (RGB, or :func:`to_indices` frames kept exactly by the fixed palette), looping."""
-    from PIL import Image
-
-    pal = Image.new("P", (1, 1))
-    flat = [v for c in PALETTE for v in c]
-    pal.putpalette(flat + list(flat[-3:]) * (256 - len(PALETTE)))
-    images = []
-    for f in frames:
-        if f.ndim == 2:
-            im = Image.fromarray(f, "L").convert("P")
-            im.putpalette(pal.getpalette())
-        else:
-            im = Image.fromarray(f, "RGB").quantize(palette=pal, dither=Image.Dither.NONE)
-        images.append(im)
-    images[0].save(path, save_all=True, append_images=images[1:], duration=max(20, round(1000 / fps)), loop=0,
-                   optimize=False)
-
-
-def write_mp4(path: Path, frames: list[np.ndarray], fps: int, encoder: str) -> None:
-    """An H.264 MP4 (frames padded to even sizes for yuv420p)."""
-    h, w = frames[0].shape[:2]
-    ph, pw = h + h % 2, w + w % 2
-    padded = [np.pad(to_rgb(f), ((0, ph - h), (0, pw - w), (0, 0)), mode="edge") for f in frames]
-    if encoder == "imageio-ffmpeg":
-        import imageio_ffmpeg
-
-        gen = imageio_ffmpeg.write_frames(str(path), (pw, ph), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
-                                          macro_block_size=1)
-        gen.send(None)
-        for f in padded:
-            gen.send(np.ascontiguousarray(f))
-        gen.close()
-    else:
-        try:
-            from moviepy import ImageSequenceClip
-        except ImportError:  # moviepy 1.x
-            from moviepy.editor import ImageSequenceClip
-        ImageSequenceClip(padded, fps=fps).write_videofile(str(path), codec="libx264", audio=False, logger=None)
-
-
-def show(frames: list[np.ndarray], fps: int) -> str:
-    """Play the frames in a matplotlib window if a display exists; returns what happened, in words."""
-    if not has_display():
-        return "--show: no display (DISPLAY and WAYLAND_DISPLAY are unset), so no window opens; use --video to watch"
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 6))
-    im = ax.imshow(to_rgb(frames[0]))
-    ax.set_axis_off()
-    for f in frames[1:]:
-        if not plt.fignum_exists(fig.number):
-            break
-        im.set_data(to_rgb(f))
-        plt.pause(1.0 / fps)
-    plt.show()
-    return "--show: played in a window"
-
-
 # --- the command ---------------------------------------------------------------------------------------
+def no_display() -> str:
+    """What --show says when no window can open."""
+    return "no display (DISPLAY and WAYLAND_DISPLAY are unset), so no window opens; use --video to watch"
+
+
 def _summary(rec: RolloutRecord) -> str:
     if not rec.plan_success:
-        return f"no plan: {rec.reason}"
+        return rec.reason if rec.reason.startswith("no plan") else f"no plan: {rec.reason}"
     outcome = f"reached the goal in {rec.time_to_goal_s:.1f} s" if rec.success else rec.reason
     return (f"{outcome}: {rec.collisions:g} collision(s), contact {rec.contact_time_s:.2f} s, min clearance "
             f"{rec.min_clearance:.3f} m, driven {rec.driven_length:.2f} m of a {rec.planned_length:.2f} m plan "
             f"({rec.turns:g} planned turns)")
 
 
+def check_video(text: str, overwrite: bool) -> tuple[Path, str]:
+    """``--video``: a .gif/.mp4 path whose folder takes a new file (a probe file, not ``os.access``, which says yes to
+    root even on /proc), not an existing file unless ``--overwrite``; with the encoder that writes it."""
+    video = output_file(text, "--video", suffix=VIDEO_SUFFIXES)
+    if video.exists() and not overwrite:
+        raise ValueError(f"--video {video} exists; pass --overwrite to replace it")
+    probe = video.with_name(f".{video.name}.{os.getpid()}.probe")
+    try:
+        probe.touch(exist_ok=False)
+        probe.unlink()
+    except OSError as exc:
+        raise ValueError(f"--video {video}: cannot write in {video.parent}: {exc.strerror or exc}") from None
+    return video, video_encoder(video)
+
+
+class _NothingDriven(Exception):
+    """No frame was taken (no plan, so no drive): there is no video to write."""
+
+
+@contextlib.contextmanager
+def _terminate_cleanly() -> Iterator[None]:
+    """SIGTERM as SystemExit(143) while the video is written, so the temporary file is removed (SIGKILL cannot be
+    caught: it leaves the hidden temporary file, never a truncated video under the asked name)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum: int, frame: Any) -> None:
+        raise SystemExit(128 + signum)
+
+    old = signal.signal(signal.SIGTERM, stop)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _drive(args: argparse.Namespace, spec: Any, case: MapCase, seed: int, env_kwargs: dict[str, Any], stuck: float,
+           driver: Any, recorder: FrameRecorder | None) -> RolloutRecord:
+    """The run: evaluate's rollout, watched by the recorder (it takes frames, it does not drive)."""
+    kw = env_kwargs if recorder is None else {**env_kwargs, **recorder.env_kwargs}
+    rec = rollout(case.grid, case.start, case.goal, spec, seed, map_id=case.map_id, env_kwargs=kw,
+                  stuck_time_s=stuck, driver=driver, observe=recorder)
+    rec.task, rec.optimal_length = case.task, float(case.optimal_length)  # the task columns, as evaluate's rows
+    return rec
+
+
 def run(args: argparse.Namespace) -> int:
     """Check every argument, plan and drive once, print the metrics, write the video; 1 if the run failed."""
+    from envs.rl.drivers import register_driver_kinds
+
+    register_driver_kinds()  # before the spec is read: ppo:MODEL and sac:MODEL are specs too
     (spec,) = check_specs([args.planner])
     seed = int(check_seed("--seed", args.seed) or 0)
-    env_kwargs = run_env_kwargs(args.env, args.footprint, "drive")
+    env_texts = list(args.env)
+    if args.dynamic is not None:
+        Int(0, 256).parse("--dynamic", args.dynamic)
+        if any(t.split("=", 1)[0].strip() == "dynamic_obstacles" for t in env_texts):
+            raise ValueError("--dynamic N and --env dynamic_obstacles=... both set the moving obstacles; give one")
+        env_texts.append(f"dynamic_obstacles={args.dynamic}")
+    env_kwargs = run_env_kwargs(env_texts, args.footprint, "drive")
     stuck = Real(0.0, low_open=True).parse("--stuck-time", args.stuck_time)
     fps = Int(1, 50).parse("--fps", args.fps)
     speed = Real(0.0, 1000.0, low_open=True).parse("--speed", args.speed)
-    video = output_file(args.video, "--video", suffix=VIDEO_SUFFIXES) if args.video else None
-    encoder = video_encoder(video) if video is not None else None
+    video, encoder = check_video(args.video, args.overwrite) if args.video else (None, None)
     case = _case(args.map, args.task, seed, args.start, args.goal)
     px = Int(1, 200).parse("--px", args.px) if args.px is not None else max(4, min(24, 480 // max(case.grid.shape)))
     cfg = EnvConfig(**env_kwargs, map=case.grid, start=case.start, goal=case.goal,
                     planner=None)  # every env argument checked against this map before driving
+    drivers = load_drivers([spec])  # a policy's model: loaded (and checked) once, before driving
+    driver = drivers.get(spec.text)
     step_dt = cfg.physics_dt * cfg.frame_skip
     every = max(1, round(speed / (fps * step_dt)))
+    window = bool(args.show) and has_display()
+    if args.show and not window:
+        print(f"--show: {no_display()}", file=sys.stderr)
 
-    recorder = None
-    if video is not None or args.show:
-        inner = None
-        if spec.kind == "driver":
-            from envs.rl.drivers import register_driver_kinds
+    def recorder_for(sinks: list[Any]) -> FrameRecorder:
+        title = f"{spec.text} on {case.map_id}, seed {seed}"
+        return FrameRecorder(case.grid, every, px, step_dt, title, sinks,
+                             dynamic=bool(getattr(cfg.dynamic_obstacles, "count", 0)))
 
-            register_driver_kinds()
-            factory = driver_factory(spec.name)
-            if factory is None:
-                raise ValueError(f"bad spec {spec.text!r}: driver kind {spec.name!r} is not registered")
-            inner = factory(spec.arg, dict(spec.options))
-        recorder = FrameRecorder(every, px, inner, planner=spec.text)
-    elif spec.kind == "driver":
-        from envs.rl.drivers import register_driver_kinds
+    recorder: FrameRecorder | None = None
+    if video is not None:
+        def write(tmp: Path) -> None:
+            nonlocal rec, recorder
+            sink = GifStream(tmp, fps, shown=video) if encoder == "pillow" else Mp4Stream(tmp, fps, encoder, shown=video)
+            recorder = recorder_for([sink] + ([WindowSink(fps)] if window else []))
+            try:
+                rec = _drive(args, spec, case, seed, env_kwargs, stuck, driver, recorder)
+            except BaseException:
+                recorder.abort()
+                raise
+            recorder.close()
+            if not recorder.frames:
+                raise _NothingDriven
 
-        register_driver_kinds()
-    rec = rollout(case.grid, case.start, case.goal, spec, seed,
-                  map_id=case.map_id, env_kwargs=env_kwargs, stuck_time_s=stuck, driver=recorder)
+        rec: RolloutRecord | None = None
+        try:
+            with _terminate_cleanly():
+                replace_atomically(video, write)  # a temporary file beside it, renamed into place once complete
+        except _NothingDriven:
+            print("no video: nothing was driven", file=sys.stderr)
+        assert rec is not None
+    else:
+        recorder = recorder_for([WindowSink(fps)]) if window else None
+        rec = _drive(args, spec, case, seed, env_kwargs, stuck, driver, recorder)
+        if recorder is not None:
+            recorder.close()
     row = rec.to_row()
     if args.json:
         print(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}))
@@ -266,20 +241,10 @@ def run(args: argparse.Namespace) -> int:
             v = row[c]
             print(f"{c:<{width}}  {v:.6g}" if isinstance(v, float) else f"{c:<{width}}  {v}")
         print(_summary(rec))
-    if recorder is not None:
-        recorder.finish()
-        frames = recorder.frames
-        if not frames:
-            print("no video: nothing was driven", file=sys.stderr)
-            return 1
-        if video is not None:
-            if encoder == "pillow":
-                write_gif(video, frames, fps)
-            else:
-                write_mp4(video, frames, fps, encoder)
-            print(f"video: {video} ({len(frames)} frames, {len(frames) / fps:.1f} s at {fps} fps, every {every} "
-                  f"step(s) of {step_dt:g} s: {every * step_dt * fps:g}x real time)",
-                  file=sys.stderr if args.json else sys.stdout)
-        if args.show:
-            print(show(frames, fps), file=sys.stderr)
+    if video is not None and recorder is not None and recorder.frames:
+        print(f"video: {video} ({recorder.frames} frames, {recorder.frames / fps:.1f} s at {fps} fps, every {every} "
+              f"step(s) of {step_dt:g} s: {every * step_dt * fps:g}x real time)",
+              file=sys.stderr if args.json else sys.stdout)
+    if window:
+        print("--show: played in a window", file=sys.stderr)
     return 0 if rec.success else 1

@@ -30,7 +30,7 @@ import numpy as np
 from agv_aco.core.moves import move_matrix
 from agv_aco.experiments import protocols
 from agv_aco.experiments.tables import fmt, to_markdown, write_csv
-from agv_aco.maps import default_task, random_maps, resolve_map
+from agv_aco.maps import default_map, default_task, random_maps, resolve_map
 from agv_aco.plain import jsonable, replace_atomically, write_text_atomic
 from agv_aco.planners import parse_planner_spec, planner_info
 from agv_aco.planners.aco.colony import check_resources
@@ -85,8 +85,19 @@ def _pm(mean: float, std: float, digits: int = 3) -> str:
     return "" if not np.isfinite(mean) else f"{mean:.{digits}f} +- {std:.{digits}f}"
 
 
-def format_table2(rows: list[dict[str, Any]]) -> list[dict[str, str]]:
-    """Table 2 as display strings: mean +- std, ratio, the paper's values and ratio, the A* optima."""
+def _ratio(r: dict[str, Any]) -> str:
+    """A ratio cell: the ratio of the means, or for machine time the median paired ratio with its 95% interval."""
+    if r.get("ratio_kind", "").startswith("median"):
+        if not np.isfinite(r.get("ratio_low", np.nan)):
+            return f"{fmt(r['ratio'])} (too few seeds for an interval: not resolved)"
+        text = f"{r['ratio']:.2f} [{r['ratio_low']:.2f}, {r['ratio_high']:.2f}]"
+        return text if r["resolved"] else f"{text} not resolved"
+    return fmt(r["ratio"])
+
+
+def format_table2(rows: list[dict[str, Any]], paper: bool = True) -> list[dict[str, str]]:
+    """Table 2 as display strings: mean +- std, ratio, the paper's values and ratio (``paper``: the paper's map only),
+    the A* optima."""
     out = []
     for r in rows:
         digits = 4 if r["key"].endswith("_s") else 3
@@ -96,8 +107,9 @@ def format_table2(rows: list[dict[str, Any]]) -> list[dict[str, str]]:
         out.append({
             "indicator": r["indicator"], "basic ACO": _pm(r["basic_mean"], r["basic_std"], digits),
             "improved ACO": _pm(r["improved_mean"], r["improved_std"], digits),
-            "ratio impr/basic": fmt(r["ratio"]), "paper basic": fmt(r["paper_basic"]),
-            "paper improved": fmt(r["paper_improved"]), "paper ratio": fmt(r["paper_ratio"]),
+            "ratio impr/basic": _ratio(r),
+            **({"paper basic": fmt(r["paper_basic"]), "paper improved": fmt(r["paper_improved"]),
+                "paper ratio": fmt(r["paper_ratio"])} if paper else {}),
             "A* optimum (basic / improved rules)": opt,
             "medians basic / improved": f"{fmt(r['basic_median'], digits)} / {fmt(r['improved_median'], digits)}",
         })
@@ -136,6 +148,13 @@ def _clear_outputs(out: Path) -> None:
         if target.is_dir() and not target.is_symlink():
             raise ValueError(f"--out {out}: {target} is a folder where this command writes a file; remove it")
         target.unlink(missing_ok=True)
+
+
+def is_paper_task(grid: Any, start: Any, goal: Any) -> bool:
+    """Whether the run is on the paper's map and task (the built-in default map, corner to corner)."""
+    ref = default_map()
+    return (grid.shape == ref.shape and np.array_equal(grid.occupancy, ref.occupancy)
+            and tuple(start) == tuple(default_task(ref)[0]) and tuple(goal) == tuple(default_task(ref)[1]))
 
 
 def check_task(grid: Any, start: Any, goal: Any, specs: list[tuple[str, dict[str, Any]]]) -> str | None:
@@ -180,12 +199,20 @@ def run(args: argparse.Namespace) -> int:
     command = " ".join(["agv-aco reproduce", *(shlex.quote(w) for w in words)])
 
     t2 = protocols.table2(grid, start, goal, args.seeds, args.ants, args.iterations, bname, iname, bopts, iopts, progress)
-    shown = format_table2(t2.rows)
+    paper = is_paper_task(grid, start, goal)
+    if not paper:  # the paper's numbers belong to its own map: not beside another map's, nor in its tables
+        for r in t2.rows:
+            r["paper_basic"] = r["paper_improved"] = r["paper_ratio"] = float("nan")
+    shown = format_table2(t2.rows, paper)
     md = to_markdown(shown)
     header = (f"Table 2 on {grid.name or args.map} ({grid.height}x{grid.width}), {start} -> {goal}: {args.seeds} seeds, "
               f"M = {args.ants}, NC_max = {args.iterations}; basic = {args.basic}, improved = {args.improved}. "
-              "Times are this machine's seconds (the paper's are MATLAB's): compare ratios; "
-              "the medians are robust to other load on the machine.")
+              "Times are this machine's seconds (the paper's are MATLAB's): the two planners run in turn on each seed "
+              "(the order alternating), and a time ratio is the median of the per-seed ratios with its 95% "
+              "order-statistic interval, 'not resolved' when the interval contains 1.")
+    if not paper:
+        header += (" The paper's columns are left out: its numbers are for its own map and task "
+                   "(the default map, corner to corner), not comparable with this one.")
     print(header)
     print(md)
     _save(t2.rows, out, "table2", f"{header}\n\n{md}\n\nReproduce: `{command}`")

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -158,7 +159,8 @@ class StuckDetector:
 
 def rollout(grid: GridMap, start: Cell, goal: Cell, spec: str | EvalSpec, seed: int = 0, *, map_id: str = "",
             env_kwargs: dict[str, Any] | None = None, stuck_time_s: float = 8.0, stuck_distance: float = 0.05,
-            keep_trajectory: bool = False, driver: Driver | None = None) -> RolloutRecord:
+            keep_trajectory: bool = False, driver: Driver | None = None,
+            observe: Callable[[AGVGridEnv, bool], None] | None = None) -> RolloutRecord:
     """Plan with ``spec`` and drive the path (or run the driver kind) once; return the record.
 
     ``env_kwargs`` go to :class:`envs.env.AGVGridEnv` (e.g. ``footprint``, ``max_speed``); without a
@@ -166,7 +168,8 @@ def rollout(grid: GridMap, start: Cell, goal: Cell, spec: str | EvalSpec, seed: 
     the time limit (``timed_out``) or when progress (metres along the path; without a path, towards
     the goal) has not grown by ``stuck_distance`` for ``stuck_time_s`` simulated seconds (``stuck``).
     ``driver`` drives instead of the spec's driver kind (an in-memory policy, e.g. during training);
-    the spec then only names the run.
+    the spec then only names the run. ``observe(env, last)`` (e.g. a frame recorder) is called before every
+    step (``last`` False) and once after the last one (True); it watches the run without changing it.
     """
     t_wall = time.perf_counter()
     es = spec if isinstance(spec, EvalSpec) else parse_eval_spec(spec)
@@ -226,7 +229,15 @@ def rollout(grid: GridMap, start: Cell, goal: Cell, spec: str | EvalSpec, seed: 
     elif hasattr(driver, "bind"):
         driver.bind(env)
     stuck = StuckDetector(stuck_time_s, stuck_distance, path is not None, grid.centre(goal))
-    ep = run_episode(env, driver.act, seed=int(seed), on_reset=driver.reset, stop=stuck)
+    act = driver.act
+    if observe is not None:
+        def act(obs: Any) -> Any:
+            observe(env, False)
+            return driver.act(obs)
+
+    ep = run_episode(env, act, seed=int(seed), on_reset=driver.reset, stop=stuck)
+    if observe is not None:
+        observe(env, True)
     info, truncated = ep.info, ep.truncated
     rec.stuck = ep.stopped
     rec.driven = True
