@@ -14,7 +14,8 @@ from hypothesis import strategies as st
 
 from agv_aco.core.grid import GridMap
 from agv_aco.fleet import FleetInstance, check_solution, random_instance, solve, sum_of_loss, warehouse_instance
-from agv_aco.fleet.result import FleetResult
+from agv_aco.fleet.lacam import refine_configs
+from agv_aco.fleet.result import FleetResult, trim_paths
 from agv_aco.maps.warehouse import WarehouseLayout
 
 #: generous: the first call in a fresh clone compiles the numba kernels (tens of seconds on a loaded machine)
@@ -94,6 +95,14 @@ def test_scen_instances_are_solved_and_checked(solver: str) -> None:
         assert result.stats["sum_of_loss"] >= result.stats["sum_of_costs_lb"]
 
 
+def test_eight_moves_never_cross() -> None:
+    grid = FleetInstance.from_scen(MOVINGAI / "scen" / "random-32-32-20-random-1.scen", 1).grid
+    for seed in range(3):
+        inst = random_instance(grid, 200, seed=seed, moves=8)
+        for solver, options in (("pibt", {}), ("lacam", {"anytime": False})):
+            _valid(inst, solve(inst, solver, time_limit=LIMIT, seed=seed, **options))
+
+
 def test_same_seed_same_paths() -> None:
     grid = FleetInstance.from_scen(MOVINGAI / "scen" / "room-32-32-4-random-1.scen", 1).grid
     inst = random_instance(grid, 120, seed=3)
@@ -151,3 +160,23 @@ def test_resources_are_refused_before_allocating() -> None:
         solver = "pibt" if "max_steps" in bad else "lacam"
         with pytest.raises(ValueError, match=message):
             solve(inst, solver, **bad)
+
+
+@pytest.mark.parametrize("moves", [4, 8])
+def test_lns_refinement_keeps_solutions_valid_and_never_worse(moves: int) -> None:
+    grid = FleetInstance.from_scen(MOVINGAI / "scen" / "room-32-32-4-random-1.scen", 1).grid
+    inst = random_instance(grid, 150, seed=11, moves=moves)
+    first = solve(inst, "lacam", time_limit=LIMIT, anytime=False, seed=3)
+    _valid(inst, first)
+    horizon = max(len(p) for p in first.paths)
+    w = grid.width
+    configs = np.array([[p[min(t, len(p) - 1)][0] * w + p[min(t, len(p) - 1)][1] for p in first.paths]
+                        for t in range(horizon)], dtype=np.int32)
+    refined, stats = refine_configs(inst, configs, seed=4, iterations=150)
+    again, _ = refine_configs(inst, configs, seed=4, iterations=150)
+    assert (refined == again).all()  # seeded
+    assert stats["lns_iterations"] == 150 and stats["lns_improved"] > 0
+    paths = trim_paths([[grid.cell(int(v)) for v in refined[:, i]] for i in range(inst.n_agents)], inst.goals)
+    assert check_solution(inst, paths) == []
+    assert sum_of_loss(paths, inst.goals) == stats["lns_sum_of_loss"]
+    assert stats["lns_sum_of_loss"] < first.stats["sum_of_loss"] == stats["lns_start_sum_of_loss"]

@@ -34,11 +34,12 @@ from agv_aco.fleet.lacam_kernels import (
     backtrack,
     lacam_search,
 )
+from agv_aco.fleet.lns_kernels import fill_occupancy, lns_refine
 from agv_aco.fleet.pibt_kernels import degrees, seed_state
 from agv_aco.fleet.registry import register_solver
 from agv_aco.fleet.resources import MB, check_budget, distance_bytes
 from agv_aco.fleet.result import FleetResult, trim_paths
-from agv_aco.validate import Bool, Real, check_fields, option
+from agv_aco.validate import Bool, Choice, Int, Real, check_fields, option
 
 #: low-level (constraint) nodes, edges and stack entries allowed per high-level node
 LL_PER_NODE, EDGES_PER_NODE, STACK_PER_NODE = 24, 4, 4
@@ -48,6 +49,8 @@ LL_BYTES, EDGE_BYTES, STACK_BYTES = 20, 12, 4
 MIN_NODES = 16
 #: the most high-level nodes (the int32 indices' range)
 MAX_NODES = 2**30
+#: the share of the time left after the first solution that LaCAM* gets before LNS (refine="lns") takes over
+LACAM_STAR_SHARE = 0.25
 #: kernel iterations between two looks at the clock: grown while a chunk takes under CHUNK_SECONDS
 CHUNK_SECONDS = 0.02
 
@@ -59,6 +62,9 @@ class LacamConfig:
     anytime: bool = option(True, Bool(), "LaCAM*: after the first solution, lower its sum of loss until the time limit")
     swap: bool = option(True, Bool(), "PIBT's swap operation in the configuration generator")
     restart_rate: float = option(0.001, Real(0.0, 1.0), "chance that reaching a known configuration restarts at the root")
+    refine: str = option("lns", Choice("lns", "none"), "lns: also replan a few agents at a time (space-time A*) until the "
+                                                      "time limit, keeping what lowers the sum of loss")
+    lns_size: int = option(4, Int(2, 128), "agents replanned together by one refinement step")
     max_memory_mb: float = option(1024.0, Real(0.01, 1e6), "memory for the goal distances and the search's node tables (MB)")
     max_work: float = option(2e10, Real(1.0, 1e15), "refuse a run whose goal distances need more cell visits (K x H*W)")
 
@@ -110,11 +116,12 @@ def run_lacam(instance: FleetInstance, config: LacamConfig, seed: int, deadline:
     state = np.zeros(STATE_SIZE, dtype=np.int64)
     state[S_GOAL] = -1
     rng = seed_state(seed)
-    chunk, code, first_s, first_loss = 16, 0, None, None
+    chunk, code, first_s, first_loss, star_until = 16, 0, None, None, deadline
     history: list[tuple[float, int]] = []
     while True:
         t_chunk = time.perf_counter()
-        code = lacam_search(nb, deg, dist, starts, goals, config.swap, config.anytime, config.restart_rate, chunk, state,
+        code = lacam_search(nb, deg, dist, starts, goals, config.swap, w if instance.moves == 8 else 0, config.anytime,
+                            config.restart_rate, chunk, state,
                             rng, a["cfg"], a["prio"], a["order"], a["g"], a["h"], a["par"], a["hashes"], a["table"],
                             a["q_head"], a["q_tail"], a["adj"], a["ll_parent"], a["ll_who"], a["ll_where"],
                             a["ll_depth"], a["ll_next"], a["e_to"], a["e_next"], a["e_cost"], a["stack"], a["rq"],
@@ -129,8 +136,10 @@ def run_lacam(instance: FleetInstance, config: LacamConfig, seed: int, deadline:
             first_s, first_loss = now - t0, int(a["g"][goal])
             if not config.anytime:
                 break
+            if config.refine == "lns":  # LaCAM* gets a share of the time left, LNS the rest
+                star_until = now + LACAM_STAR_SHARE * max(deadline - now, 0.0)
             continue
-        if code in (EXHAUSTED, MEMORY) or now >= deadline:
+        if code in (EXHAUSTED, MEMORY) or now >= min(deadline, star_until):
             break
         if now - t_chunk < CHUNK_SECONDS and chunk < 1 << 20:
             chunk *= 2
@@ -152,8 +161,70 @@ def run_lacam(instance: FleetInstance, config: LacamConfig, seed: int, deadline:
                                                f"iterations and {int(state[S_NODES]):,} configurations; at best {best:,} "
                                                f"of {k:,} agents were on their goals", stats)
     configs = backtrack(goal, a["par"], a["cfg"])
+    if config.refine == "lns" and config.anytime and code != EXHAUSTED and time.perf_counter() < deadline:
+        configs = _refine(instance, config, configs, dist, nb, starts, goals, rng, deadline, stats)
     cells = [[instance.grid.cell(int(v)) for v in configs[:, i]] for i in range(k)]
     return FleetResult(True, "lacam", trim_paths(cells, instance.goals), "", stats)
+
+
+def _loss(paths: np.ndarray, goals: np.ndarray) -> int:
+    """Sum of loss of (K, T+1) flat paths."""
+    at = paths == goals[:, None]
+    return int((~(at[:, :-1] & at[:, 1:])).sum())
+
+
+def _refine(instance: FleetInstance, config: LacamConfig, configs: np.ndarray, dist: np.ndarray, nb: np.ndarray,
+            starts: np.ndarray, goals: np.ndarray, rng: np.ndarray, deadline: float, stats: dict,
+            iterations: int | None = None) -> np.ndarray:
+    """LNS on the first solution's paths until ``deadline`` (or for exactly ``iterations``); returns the best
+    configurations (T+1, K)."""
+    k, n = instance.n_agents, instance.grid.n_cells
+    horizon = configs.shape[0]
+    states = n * horizon
+    need = (4 * horizon * n + 12 * states + 4 * k * horizon) / MB
+    room = config.max_memory_mb - distance_bytes(instance) / MB
+    if need > room or states >= 2**31:
+        stats["lns"] = f"skipped: its tables need {need:,.1f} MB, {room:,.1f} MB left of max_memory_mb"
+        return configs
+    paths = np.ascontiguousarray(configs.T)
+    at = paths == goals[:, None]
+    arrival = (~(at[:, :-1] & at[:, 1:])).sum(axis=1).astype(np.int64)  # each agent's loss
+    occ = np.empty((horizon, n), dtype=np.int32)
+    fill_occupancy(paths, occ)
+    stamp = np.zeros(states, dtype=np.int32)
+    parent = np.empty(states, dtype=np.int32)
+    gbest = np.empty(states, dtype=np.int32)
+    gen = np.zeros(1, dtype=np.int64)
+    size = min(config.lns_size, k)
+    backup = np.empty((size, horizon), dtype=np.int32)
+    counters = np.zeros(3, dtype=np.int64)
+    chunk, start_loss = 4, _loss(paths, goals)
+    t0 = time.perf_counter()
+    while (counters[0] < iterations) if iterations is not None else (time.perf_counter() < deadline):
+        t_chunk = time.perf_counter()
+        if iterations is not None:
+            chunk = min(chunk, iterations - int(counters[0]))
+        lns_refine(chunk, size, paths, arrival, occ, dist, nb, starts, goals, instance.grid.width, instance.moves == 8,
+                   rng, stamp, parent, gbest, gen, backup, counters, 50 * states)
+        if time.perf_counter() - t_chunk < CHUNK_SECONDS and chunk < 1 << 16:
+            chunk *= 2
+    loss = _loss(paths, goals)
+    stats.update(lns_iterations=int(counters[0]), lns_accepted=int(counters[1]), lns_improved=int(counters[2]),
+                 lns_s=time.perf_counter() - t0, lns_start_sum_of_loss=start_loss, lns_sum_of_loss=loss)
+    return np.ascontiguousarray(paths.T) if loss <= start_loss else configs
+
+
+def refine_configs(instance: FleetInstance, configs: np.ndarray, seed: int, iterations: int,
+                   config: LacamConfig | None = None) -> tuple[np.ndarray, dict]:
+    """Exactly ``iterations`` LNS steps on a solution given as (T+1, K) flat configurations (for tests and studies)."""
+    config = config or LacamConfig()
+    w = instance.grid.width
+    starts = np.array([r * w + c for r, c in instance.starts], dtype=np.int32)
+    goals = np.array([r * w + c for r, c in instance.goals], dtype=np.int32)
+    stats: dict = {}
+    out = _refine(instance, config, np.ascontiguousarray(configs, dtype=np.int32), goal_distances(instance),
+                  instance.neighbour_table(), starts, goals, seed_state(seed), 0.0, stats, iterations)
+    return out, stats
 
 
 register_solver("lacam", run_lacam, LacamConfig(), seeded=True,

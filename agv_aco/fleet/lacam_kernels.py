@@ -20,7 +20,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from agv_aco.fleet.pibt_kernels import pibt_step, rand01, rand_below
+from agv_aco.fleet.pibt_kernels import crosses, pibt_step, rand01, rand_below
 
 # state indices
 S_NODES, S_LL, S_EDGES, S_SP, S_GOAL, S_ITERS, S_KNOWN, S_PIBT_FAIL, S_REWRITES = range(9)
@@ -107,7 +107,7 @@ def _step_cost(a: np.ndarray, b: np.ndarray, goals: np.ndarray) -> int:
 
 @numba.njit(cache=True)
 def lacam_search(nb: np.ndarray, deg: np.ndarray, dist: np.ndarray, starts: np.ndarray, goals: np.ndarray,
-                 swap: bool, anytime: bool, restart_rate: float, max_iters: int, state: np.ndarray, rng: np.ndarray,
+                 swap: bool, width8: int, anytime: bool, restart_rate: float, max_iters: int, state: np.ndarray, rng: np.ndarray,
                  cfg: np.ndarray, prio: np.ndarray, order: np.ndarray, g: np.ndarray, h: np.ndarray, par: np.ndarray,
                  hashes: np.ndarray, table: np.ndarray, q_head: np.ndarray, q_tail: np.ndarray, adj: np.ndarray,
                  ll_parent: np.ndarray, ll_who: np.ndarray, ll_where: np.ndarray, ll_depth: np.ndarray,
@@ -191,11 +191,14 @@ def lacam_search(nb: np.ndarray, deg: np.ndarray, dist: np.ndarray, starts: np.n
             if occ_next[pre] >= 0 and occ_now[loc] >= 0 and occ_next[pre] == occ_now[loc]:
                 ok = False
                 break
+            if crosses(pre, loc, width8, occ_now, q_to):
+                ok = False
+                break
             q_to[i] = loc
             occ_next[loc] = i
             c = ll_parent[c]
         if ok:
-            ok = pibt_step(order[n], nb, deg, dist, goals, q_from, q_to, occ_now, occ_next, cand, keys, rng, swap)
+            ok = pibt_step(order[n], nb, deg, dist, goals, q_from, q_to, occ_now, occ_next, cand, keys, rng, swap, width8)
         for i in range(k):
             occ_now[q_from[i]] = -1
         if not ok:

@@ -50,6 +50,7 @@ def run_pibt_solver(instance: FleetInstance, config: PibtConfig, seed: int, dead
     starts = np.array([r * w + c for r, c in instance.starts], dtype=np.int32)
     goals = np.array([r * w + c for r, c in instance.goals], dtype=np.int32)
     deg = degrees(nb)
+    width8 = w if instance.moves == 8 else 0
     rng = seed_state(seed)
     prio = dist[np.arange(k), starts] / (instance.grid.n_cells + 1.0)
     history = np.empty((config.max_steps + 1, k), dtype=np.int32)
@@ -57,7 +58,7 @@ def run_pibt_solver(instance: FleetInstance, config: PibtConfig, seed: int, dead
     t, end, best = 0, -1, int((starts == goals).sum())
     while True:
         t_to = min(t + CHUNK_STEPS, config.max_steps)
-        end = run_pibt(nb, deg, dist, goals, config.swap, prio, rng, history, t, t_to)
+        end = run_pibt(nb, deg, dist, goals, config.swap, width8, prio, rng, history, t, t_to)
         best = max(best, int((history[t + 1: t_to + 1] == goals).sum(axis=1).max(initial=0)))
         if end >= 0 or t_to >= config.max_steps or time.perf_counter() >= deadline:
             break

@@ -10,7 +10,8 @@ way round, and then reverses the agent's candidate order: it backs away and pull
 it into its cell, so the two pass each other at the next junction.
 
 Arrays: ``nb`` the (H*W, 9) neighbour table (column 0 the cell itself), ``deg`` moves per cell, ``dist``
-(K, H*W) goal distances, ``q_from``/``q_to`` cells per agent (-1 unset), ``occ_now``/``occ_next`` agent per
+(K, H*W) goal distances, ``q_from``/``q_to`` cells per agent (-1 unset), ``width8`` the map width with 8 moves (crossing diagonals
+barred) or 0, ``occ_now``/``occ_next`` agent per
 cell (-1 none), ``cand``/``keys`` (K, 9) scratch, ``rng`` a 1-element uint64 xorshift state.
 """
 
@@ -145,9 +146,22 @@ def _swap_partner(i: int, best: int, nb: np.ndarray, deg: np.ndarray, dist: np.n
 
 
 @numba.njit(cache=True)
+def crosses(v: int, u: int, width8: int, occ_now: np.ndarray, q_to: np.ndarray) -> bool:
+    """With 8 moves (``width8`` the map width, 0 for 4 moves): would the diagonal v -> u cross a planned move?"""
+    if width8 == 0:
+        return False
+    vr, vc, ur, uc = v // width8, v % width8, u // width8, u % width8
+    if vr == ur or vc == uc:
+        return False
+    a, b = vr * width8 + uc, ur * width8 + vc
+    ja, jb = occ_now[a], occ_now[b]
+    return (ja >= 0 and q_to[ja] == b) or (jb >= 0 and q_to[jb] == a)
+
+
+@numba.njit(cache=True)
 def func_pibt(i: int, nb: np.ndarray, deg: np.ndarray, dist: np.ndarray, goals: np.ndarray, q_from: np.ndarray,
               q_to: np.ndarray, occ_now: np.ndarray, occ_next: np.ndarray, cand: np.ndarray, keys: np.ndarray,
-              rng: np.ndarray, swap: bool) -> bool:
+              rng: np.ndarray, swap: bool, width8: int) -> bool:
     """Reserve agent i's next cell (recursing into the occupants it pushes); False when it has to stay put."""
     v = q_from[i]
     n = 0
@@ -179,12 +193,15 @@ def func_pibt(i: int, nb: np.ndarray, deg: np.ndarray, dist: np.ndarray, goals: 
         j = occ_now[u]
         if j >= 0 and q_to[j] == v:  # j already moves into i's cell: a swap
             continue
+        if crosses(v, u, width8, occ_now, q_to):  # 8 moves: the other diagonal of the block is taken
+            continue
         occ_next[u] = i
         q_to[i] = u
         if j >= 0 and j != i and q_to[j] == -1:
-            if not func_pibt(j, nb, deg, dist, goals, q_from, q_to, occ_now, occ_next, cand, keys, rng, swap):
+            if not func_pibt(j, nb, deg, dist, goals, q_from, q_to, occ_now, occ_next, cand, keys, rng, swap, width8):
                 continue
-        if k == 0 and partner >= 0 and q_to[partner] == -1 and occ_next[v] == -1:
+        if k == 0 and partner >= 0 and q_to[partner] == -1 and occ_next[v] == -1 \
+                and not crosses(q_from[partner], v, width8, occ_now, q_to):
             q_to[partner] = v  # pull the partner into the cell i leaves
             occ_next[v] = partner
         return True
@@ -196,7 +213,7 @@ def func_pibt(i: int, nb: np.ndarray, deg: np.ndarray, dist: np.ndarray, goals: 
 @numba.njit(cache=True)
 def pibt_step(order: np.ndarray, nb: np.ndarray, deg: np.ndarray, dist: np.ndarray, goals: np.ndarray,
               q_from: np.ndarray, q_to: np.ndarray, occ_now: np.ndarray, occ_next: np.ndarray, cand: np.ndarray,
-              keys: np.ndarray, rng: np.ndarray, swap: bool) -> bool:
+              keys: np.ndarray, rng: np.ndarray, swap: bool, width8: int) -> bool:
     """One PIBT step for the agents still unset in ``q_to`` (in ``order``); ``occ_now`` must hold q_from.
 
     Returns False when the step failed (an agent could not keep its cell). The caller clears ``occ_next``."""
@@ -204,15 +221,15 @@ def pibt_step(order: np.ndarray, nb: np.ndarray, deg: np.ndarray, dist: np.ndarr
         i = order[idx]
         if q_to[i] == -1:
             held = occ_next[q_from[i]]  # a constraint may have given i's cell to another agent already
-            if not func_pibt(i, nb, deg, dist, goals, q_from, q_to, occ_now, occ_next, cand, keys, rng, swap) \
+            if not func_pibt(i, nb, deg, dist, goals, q_from, q_to, occ_now, occ_next, cand, keys, rng, swap, width8) \
                     and held >= 0 and held != i:
                 return False
     return True
 
 
 @numba.njit(cache=True)
-def run_pibt(nb: np.ndarray, deg: np.ndarray, dist: np.ndarray, goals: np.ndarray, swap: bool, prio: np.ndarray,
-             rng: np.ndarray, history: np.ndarray, t_from: int, t_to: int) -> int:
+def run_pibt(nb: np.ndarray, deg: np.ndarray, dist: np.ndarray, goals: np.ndarray, swap: bool, width8: int,
+             prio: np.ndarray, rng: np.ndarray, history: np.ndarray, t_from: int, t_to: int) -> int:
     """Iterated PIBT steps ``t_from+1 .. t_to`` from ``history[t_from]``, each configuration into ``history[t]``.
 
     Returns the first t whose configuration has every agent on its goal, or -1 if none up to ``t_to``.
@@ -239,7 +256,7 @@ def run_pibt(nb: np.ndarray, deg: np.ndarray, dist: np.ndarray, goals: np.ndarra
         for i in range(k):
             occ_now[q_from[i]] = i
             q_to[i] = -1
-        pibt_step(order, nb, deg, dist, goals, q_from, q_to, occ_now, occ_next, cand, keys, rng, swap)
+        pibt_step(order, nb, deg, dist, goals, q_from, q_to, occ_now, occ_next, cand, keys, rng, swap, width8)
         for i in range(k):
             occ_now[q_from[i]] = -1
             occ_next[q_to[i]] = -1
