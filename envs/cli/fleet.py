@@ -142,7 +142,7 @@ def build_instance(map_text: str, agents: int, seed: int, moves: int, scen: str 
         path = input_file(scen, "--scen file")
         rows = read_scenarios(path)
         if rows and Path(rows[0].map).name != Path(map_text).name:
-            raise ValueError(f"--scen {path} line 2: its rows are on map {rows[0].map!r}, not on MAP {Path(map_text).name!r}")
+            raise ValueError(f"--scen {path}:2: its rows are on map {rows[0].map!r}, not on MAP {Path(map_text).name!r}")
         return FleetInstance.from_scen(path, k, map_grid=grid, moves=moves)
     if layout is not None:
         return warehouse_instance(layout, k, seed, moves=moves)
