@@ -243,18 +243,21 @@ def _instances(draw, max_agents: int = 12):
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(_instances(), st.sampled_from(["pp", "pp:following", "pp:order=random", "pp:router=astar", "pp:router=aco-improved",
-                                     "pp:router=astar:reroute"]))
-def test_pp_never_returns_a_conflicting_solution(inst, spec):
+                                     "pp:router=astar:reroute", "pibt"]))
+def test_pp_and_pibt_never_return_a_conflicting_solution(inst, spec):
     options: dict = {}
     for part in spec.split(":")[1:]:
         key, _, value = part.partition("=")
         options[key] = True if not value else int(value) if value.isdigit() else value
-    result = solve(inst, "pp", time_limit=2.0, seed=1, max_restarts=30, **options)
+    if spec == "pibt":
+        result = solve(inst, "pibt", time_limit=2.0, seed=1)
+    else:
+        result = solve(inst, "pp", time_limit=2.0, seed=1, max_restarts=30, **options)
     if result.success:
         assert check_solution(inst, result.paths, following=options.get("following", False)) == []
         assert len(result.paths) == inst.n_agents
     else:
-        assert result.paths == [] and "agents" in result.reason
+        assert result.paths == [] and result.reason
 
 
 def test_pp_is_deterministic_and_restarts_under_new_orders():

@@ -19,8 +19,6 @@ from typing import Any
 
 import numpy as np
 
-import agv_aco.fleet.cbs  # noqa: F401  (registers the solver)
-import agv_aco.fleet.pp  # noqa: F401  (registers the solver)
 from agv_aco.core.grid import GridMap
 from agv_aco.fleet import FleetInstance, check_solution, parse_solver_spec, solve, solver_info, solver_names
 from agv_aco.fleet.instance import MAX_AGENTS, random_instance
