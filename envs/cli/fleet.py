@@ -19,8 +19,6 @@ from typing import Any
 
 import numpy as np
 
-import agv_aco.fleet.cbs  # noqa: F401  (registers the solver)
-import agv_aco.fleet.pp  # noqa: F401  (registers the solver)
 from agv_aco.core.grid import GridMap
 from agv_aco.fleet import FleetInstance, check_solution, parse_solver_spec, solve, solver_info, solver_names
 from agv_aco.fleet.instance import MAX_AGENTS, random_instance
@@ -142,7 +140,7 @@ def build_instance(map_text: str, agents: int, seed: int, moves: int, scen: str 
         path = input_file(scen, "--scen file")
         rows = read_scenarios(path)
         if rows and Path(rows[0].map).name != Path(map_text).name:
-            raise ValueError(f"--scen {path} line 2: its rows are on map {rows[0].map!r}, not on MAP {Path(map_text).name!r}")
+            raise ValueError(f"--scen {path}:2: its rows are on map {rows[0].map!r}, not on MAP {Path(map_text).name!r}")
         return FleetInstance.from_scen(path, k, map_grid=grid, moves=moves)
     if layout is not None:
         return warehouse_instance(layout, k, seed, moves=moves)
