@@ -18,6 +18,7 @@ catch means a behaviour test failed.
     python scripts/mutation_check.py                 # all mutations -> results/mutation_check.md (+ .csv)
     python scripts/mutation_check.py --only S1 P4    # some of them
     python scripts/mutation_check.py --docs          # the table into docs/mutation_check.md
+    python scripts/mutation_check.py --old-tests other   # old tests only for the 'other' group (about half the time)
 """
 
 from __future__ import annotations
@@ -240,7 +241,7 @@ def _run_tests(tree: Path, files: list[str], behavioural: bool, timeout: float) 
     return "caught", f"pytest exit {r.returncode}: {tail[0][:80]}", dt
 
 
-def check(mutations: list[Mutation], tree: Path, behavioural: bool, timeout: float, skip_old: bool) -> list[dict]:
+def check(mutations: list[Mutation], tree: Path, behavioural: bool, timeout: float, old_tests: str) -> list[dict]:
     rows = []
     for mu in mutations:
         path = tree / mu.file
@@ -257,14 +258,15 @@ def check(mutations: list[Mutation], tree: Path, behavioural: bool, timeout: flo
         try:
             path.write_text(text.replace(mu.old, mu.new))
             new_out, new_by, t_new = _run_tests(tree, new_tests, behavioural, timeout)
-            if skip_old:
-                old_out, old_by, t_old = "not run", "", 0.0
+            if old_tests == "none" or (old_tests == "other" and mu.group != O):
+                # survivors and pinned-only mutations survived the whole old suite in issue 20's run
+                old_out, old_by, t_old = ("survived (issue 20)" if mu.group != O else "not run"), "", 0.0
             else:
                 old_out, old_by, t_old = _run_tests(tree, old_tests, behavioural, timeout)
         finally:
             path.write_text(text)
             os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))
-        before = "caught" if old_out == "caught" else old_out
+        before = "caught" if old_out == "caught" else "survived" if old_out.startswith("survived") else old_out
         after = "caught" if "caught" in (old_out, new_out) else (old_out if old_out == "timeout" else new_out)
         row.update(applicable="yes", old=old_out, old_by=old_by, new=new_out, new_by=new_by, before=before, after=after,
                    seconds=round(t_old + t_new, 1), note="")
@@ -301,7 +303,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--docs", action="store_true", help="write the table to docs/mutation_check.md (default: results/)")
     ap.add_argument("--out", type=Path, help="output markdown file (a .csv is written beside it)")
     ap.add_argument("--all-tests", action="store_true", help="keep the pinned-output tests (default: deselect them)")
-    ap.add_argument("--skip-old", action="store_true", help="run only the new tests (quick check of the new tests)")
+    ap.add_argument("--old-tests", choices=("all", "other", "none"), default="all",
+                    help="run the old tests for every mutation (all), only for the 'other' group (the survivors and "
+                         "pinned-only ones survived the old suite in issue 20's whole-suite run), or none")
     ap.add_argument("--timeout", type=float, default=600.0, help="seconds per test run before it counts as a timeout")
     ap.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     a = ap.parse_args(argv)
@@ -317,7 +321,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="agv-mutation-") as tmp:
         tree = Path(tmp)
         _copy_tree(tree)
-        rows = check(muts, tree, not a.all_tests, a.timeout, a.skip_old)
+        rows = check(muts, tree, not a.all_tests, a.timeout, a.old_tests)
     command = "python scripts/mutation_check.py" + (" " + " ".join(argv if argv is not None else sys.argv[1:])).rstrip()
     out.parent.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out, markdown(rows, not a.all_tests, command))

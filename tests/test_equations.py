@@ -2,7 +2,8 @@
 
 A failure names the equation that is wrong. The functions under test are the smallest ones that compute each
 equation: ``agv_aco.planners.aco.kernels`` (``update_pheromone``: eqs. 3-5 and the MAX-MIN clip;
-``run_iteration``: eq. 2's roulette), ``heuristics.heuristic_matrix`` (eq. 2's 1/d_ij, eqs. 7-10),
+``run_iteration``: eq. 2's roulette; called with flat arguments or, after the colony refactor, the kernels'
+NamedTuples ``ColonyTables``/``AntWalks``/``ColonyParams``), ``heuristics.heuristic_matrix`` (eq. 2's 1/d_ij, eqs. 7-10),
 ``pheromone.initial_pheromone`` / ``suboptimal_path`` (eq. 6), ``agv_aco.core.moves.move_matrix`` (eq. 11),
 ``iterations.alpha_schedule`` (eq. 12), and A* through ``agv_aco.plan``. Cells are ``(row, col)``, the cell size
 1 m unless said otherwise; direction index k is the column of ``DIRECTION_OFFSETS`` (0 up-left, clockwise).
@@ -19,9 +20,9 @@ import agv_aco
 from agv_aco import GridMap
 from agv_aco.core.grid import DIRECTION_OFFSETS
 from agv_aco.core.moves import move_matrix, neighbour_table
+from agv_aco.planners.aco import kernels
 from agv_aco.planners.aco.heuristics import heuristic_matrix
 from agv_aco.planners.aco.iterations import alpha_schedule
-from agv_aco.planners.aco.kernels import run_iteration, update_pheromone
 from agv_aco.planners.aco.pheromone import initial_pheromone, suboptimal_path
 
 SQ2 = math.sqrt(2.0)
@@ -33,6 +34,39 @@ def _k(dr: int, dc: int) -> int:
 
 
 RIGHT, LEFT, UP = _k(0, 1), _k(0, -1), _k(-1, 0)
+
+
+def _kernel_args(tau, etab, d, nb, wstamp, visit, walks, start, goal, ants, greedy, rho, q, bounded, lo, hi):
+    """The colony kernels' arguments in whichever form this version takes: NamedTuples (tables, walks, params) or
+    the flat list of arrays and scalars (the refactor of the colonies changes only how they travel)."""
+    if hasattr(kernels, "ColonyTables"):
+        tables = kernels.ColonyTables(tau, etab, d, nb, np.zeros(tau.shape), wstamp, visit)
+        params = kernels.ColonyParams(start, goal, ants, greedy, rho, q, bounded, lo, hi, False, 0.0)
+        return tables, kernels.AntWalks(*walks), params
+    return tau, etab, d, nb, wstamp, visit, walks, (start, goal, ants, greedy, rho, q, bounded, lo, hi)
+
+
+def _call_update(tau, wstamp, rho, q, bounded, lo, hi, ants, walks):
+    """One pheromone update (eqs. 3-5 and the MAX-MIN clip) of iteration 1."""
+    n = tau.shape[0]
+    if hasattr(kernels, "ColonyTables"):
+        tables, w, params = _kernel_args(tau, np.ones((n, 8)), np.ones((n, 8)), np.zeros((n, 8), dtype=np.int64), wstamp,
+                                         np.zeros(n, dtype=np.int64), walks, 0, 0, ants, False, rho, q, bounded, lo, hi)
+        kernels.update_pheromone(tables, w, params, 1)
+    else:
+        kernels.update_pheromone(tau, wstamp, 1, rho, q, bounded, lo, hi, ants, *walks)
+
+
+def _call_iteration(tau, etab, d, nb, start, goal, ants, alpha, walks):
+    """One iteration of ``ants`` basic-ACO ants (no goal step, no bounds, no backtracking); its return tuple."""
+    n = tau.shape[0]
+    wstamp, visit = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+    if hasattr(kernels, "ColonyTables"):
+        tables, w, params = _kernel_args(tau, etab, d, nb, wstamp, visit, walks, start, goal, ants, False, 0.2, 100.0,
+                                         False, 0.0, np.inf)
+        return kernels.run_iteration(tables, w, params, alpha, 1, 0)
+    return kernels.run_iteration(tau, etab, d, nb, start, goal, ants, alpha, False, 0.2, 100.0, False, 0.0, np.inf,
+                                 np.zeros((n, 8)), wstamp, 1, visit, 0, *walks, False)
 
 
 def _update(tau, paths, lengths, rho=0.2, q=100.0, bounds=None):
@@ -49,8 +83,8 @@ def _update(tau, paths, lengths, rho=0.2, q=100.0, bounds=None):
     arrived = np.isfinite(np.asarray(lengths, float))
     bounded = bounds is not None
     lo, hi = bounds if bounded else (0.0, np.inf)
-    update_pheromone(tau, np.zeros(tau.shape[0], dtype=np.int64), 1, rho, q, bounded, lo, hi, ants, p, dr, plen,
-                     np.asarray(lengths, float), arrived)
+    _call_update(tau, np.zeros(tau.shape[0], dtype=np.int64), rho, q, bounded, lo, hi, ants,
+                 (p, dr, plen, np.asarray(lengths, float), arrived))
     return tau
 
 
@@ -103,9 +137,7 @@ def _fork(tau_left: float, tau_right: float, eta_left: float, eta_right: float, 
     tau[2, LEFT] = etab[2, LEFT] = 1.0
     buffers = (np.zeros((ants, n), dtype=np.int32), np.zeros((ants, n), dtype=np.int8), np.zeros(ants, dtype=np.int64),
                np.zeros(ants), np.zeros(ants, dtype=np.bool_))
-    arrivals, stuck, *_ = run_iteration(tau, etab, d, nb, 1, 0, ants, alpha, False, 0.2, 100.0, False, 0.0, np.inf,
-                                        np.zeros((n, 8)), np.zeros(n, dtype=np.int64), 1, np.zeros(n, dtype=np.int64),
-                                        0, *buffers, False)
+    arrivals, stuck, *_ = _call_iteration(tau, etab, d, nb, 1, 0, ants, alpha, buffers)
     assert arrivals + stuck == ants
     return arrivals / ants
 
