@@ -38,6 +38,7 @@ from agv_aco.validate import (
     rules_of,
 )
 from envs.dynamic import DynamicObstaclesRule, DynamicSpec, check_fits
+from envs.vehicle import BODY_SIZE, AGVSpec
 
 #: reward weights: per metre of potential gain, per new collision, per second in contact, per second, at the goal
 DEFAULT_REWARD_WEIGHTS: dict[str, float] = {"progress": 1.0, "collision": -10.0, "contact": -1.0, "time": -0.1, "goal": 10.0}
@@ -294,7 +295,7 @@ class EnvConfig:
     raw_waypoints: bool = option(False, Bool(), "take waypoints as given: any free cells, not only a path of neighbours")
     planner: str | None = option("astar", PlannerName(), "planner that plans on reset, or None for goal-only driving")
     planner_options: dict = option({}, Dict(), "options of the planner (checked against its config)")
-    footprint: tuple[float, float] = option((0.6, 0.4), Pair(Real(0.01, 100.0), "a (length, width) pair"),
+    footprint: tuple[float, float] = option(BODY_SIZE, Pair(Real(0.01, 100.0), "a (length, width) pair"),
                                             "AGV length x width (m)")
     mass: float = option(20.0, _POS, "kg")
     max_speed: float = option(1.0, _POS, "m/s")
@@ -350,6 +351,34 @@ class EnvConfig:
         if self.waypoints is not None and "random" in (self.start, self.goal):
             raise ValueError("a 'random' start or goal cannot be combined with waypoints (they fix the task)")
 
+    # --- derived values ----------------------------------------------------------------------------
+    @property
+    def agv_spec(self) -> AGVSpec:
+        """The configured AGV: footprint, mass, drive limits, traction (``randomize`` draws each episode's from it)."""
+        length, width = self.footprint
+        return AGVSpec(length=length, width=width, mass=self.mass, max_speed=self.max_speed,
+                       max_yaw_rate=self.max_yaw_rate, max_accel=self.max_accel, max_yaw_accel=self.max_yaw_accel,
+                       traction=self.traction)
+
+    @property
+    def step_dt(self) -> float:
+        """Seconds per env step: ``physics_dt * frame_skip``."""
+        return self.physics_dt * self.frame_skip
+
+    @property
+    def max_episode_steps(self) -> int:
+        """Env steps until ``time_limit`` truncates an episode (:func:`episode_steps`)."""
+        return episode_steps(self.time_limit, self.step_dt)
+
+    @property
+    def driven_waypoint_tolerance(self) -> float:
+        """The waypoint tolerance the env drives with: ``waypoint_tolerance``, capped at
+        :data:`FOOTPRINT_WAYPOINT_TOLERANCE` when the env plans with a footprint (the AGV turns in place at the cell
+        centres where the footprint model checked the turn). ``env.waypoint_tolerance`` is this value."""
+        if self.planner is not None and self.planner_options.get("footprint") is not None:
+            return min(self.waypoint_tolerance, FOOTPRINT_WAYPOINT_TOLERANCE)
+        return self.waypoint_tolerance
+
     @classmethod
     def from_kwargs(cls, kwargs: Mapping[str, Any]) -> EnvConfig:
         """The config of ``AGVGridEnv(**kwargs)``: unknown names are refused, naming the allowed ones."""
@@ -363,6 +392,35 @@ class EnvConfig:
     def parse(texts: Mapping[str, str]) -> dict[str, Any]:
         """``{"max_speed": "2"}`` -> ``{"max_speed": 2.0}`` by each argument's rule (``--env KEY=VALUE``)."""
         return parse_fields(EnvConfig, texts, what="AGVGridEnv")
+
+
+def episode_steps(time_limit: float, step_dt: float) -> int:
+    """Env steps until ``time_limit`` truncates an episode of ``step_dt`` second steps (what ``max_episode_steps`` is)."""
+    return max(1, math.ceil(time_limit / step_dt - 1e-6))
+
+
+class ConfigView:
+    """A read-only attribute that reads the same-named attribute of ``obj.config`` (``env.n_rays`` is ``env.config.n_rays``)."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: Any, objtype: type | None = None) -> Any:
+        return self if obj is None else getattr(obj.config, self.name)
+
+    def __set__(self, obj: Any, value: Any) -> None:
+        raise AttributeError(f"{self.name} is an env argument: pass it to the constructor (it is read from env.config)")
+
+
+def check_randomize_option(value: Any, config: EnvConfig, cell_size: float) -> dict[str, tuple[float, float]]:
+    """``reset(options={"randomize": ...})`` checked like the ``randomize`` argument, on a map of ``cell_size`` m cells."""
+    rz = Randomization().check("options['randomize']", value)
+    for k in rz.get("footprint", ()):
+        check_tunnelling((config.footprint[0] * k, config.footprint[1] * k), config.max_speed, config.max_yaw_rate,
+                         config.physics_dt, " (with the footprint scaled by options['randomize'])")
+    if "start_noise" in rz:
+        check_start_noise("options['randomize']['start_noise']", rz["start_noise"], cell_size)
+    return rz
 
 
 def check_tunnelling(footprint: tuple[float, float], max_speed: float, max_yaw_rate: float, physics_dt: float,

@@ -2,7 +2,7 @@
 
 :class:`DynamicSpec` is the ``dynamic_obstacles`` argument of :class:`envs.env.AGVGridEnv` (an int N or
 a dict, checked by :class:`DynamicObstaclesRule`); :class:`DynamicObstacles` moves them, one env step
-at a time, as kinematic pymunk bodies (:meth:`envs.physics.World.add_obstacles`).
+at a time, as kinematic pymunk bodies (:meth:`envs.world.World.add_movers`).
 
 Every obstacle follows a route of cell centres planned with A* under the forbidden-grid rule (no
 diagonal past a blocked cell), so its centre stays at least half a cell from every cell square and
@@ -35,12 +35,13 @@ from agv_aco.core.connectivity import connected_region
 from agv_aco.core.grid import Cell, GridMap
 from agv_aco.planners import plan
 from agv_aco.validate import Rule, check_cell, check_int, check_mapping, check_real
+from envs.vehicle import BODY_SIZE
 
 KINDS = ("person", "agv")
 BEHAVIOURS = ("wander", "crossing", "patrol")
 #: person disc radius, agv rectangle (length, width), m
 PERSON_RADIUS = 0.25
-AGV_SIZE = (0.6, 0.4)
+AGV_SIZE = BODY_SIZE  # the other AGVs are of the default body
 DYNAMIC_KEYS = ("count", "kinds", "speed", "behaviour", "yield_to_agv", "routes", "min_start_distance", "margin",
                 "reroute_after")
 

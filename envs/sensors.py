@@ -297,35 +297,30 @@ def footprint_corners(x: float, y: float, heading: float, length: float, width: 
 
 
 @numba.njit(cache=True)
-def observe_into(obs: np.ndarray, occ: np.ndarray, l: float, x: float, y: float, heading: float, speed: float,
-                 yaw_rate: float, angles: np.ndarray, max_range: float, goal: np.ndarray, waypoints: np.ndarray,
-                 first: int, k: int, clip: float, low: np.ndarray, high: np.ndarray, obst: np.ndarray) -> None:
-    """Fill a flat observation: goal, the K waypoints from index ``first`` (body frame), velocity, heading, rays.
-
-    The rays stop at the moving obstacles ``obst`` too ((M, 7); none with ``M = 0``).
-    """
+def body_points_into(out: np.ndarray, points: np.ndarray, first: int, x: float, y: float, heading: float,
+                     clip: float) -> None:
+    """Fill ``out`` with (x, y) pairs: ``points[first + j]`` (the last point once past the end) in the body frame at
+    (x, y, heading), each shortened to ``clip`` m at most (the goal and waypoint parts of the observation)."""
     c, s = math.cos(heading), math.sin(heading)
-    n_wp = waypoints.shape[0]
-    for j in range(k + 1):
-        if j == 0:
-            px, py = goal[0], goal[1]
-        else:
-            i = min(first + j - 1, n_wp - 1)
-            px, py = waypoints[i, 0], waypoints[i, 1]
-        dx, dy = px - x, py - y
+    n = points.shape[0]
+    for j in range(out.shape[0] // 2):
+        i = min(first + j, n - 1)
+        dx, dy = points[i, 0] - x, points[i, 1] - y
         bx, by = c * dx + s * dy, -s * dx + c * dy
         norm = math.sqrt(bx * bx + by * by)
         if norm > clip:
             bx, by = bx * clip / norm, by * clip / norm
-        obs[2 * j], obs[2 * j + 1] = bx, by
-    base = 2 * (k + 1)
-    obs[base], obs[base + 1], obs[base + 2], obs[base + 3] = speed, yaw_rate, c, s
-    for r in range(angles.shape[0]):
-        a = heading + angles[r]
-        dx, dy = math.cos(a), math.sin(a)
-        rng = _ray(occ, l, x, y, dx, dy, max_range)
-        if obst.shape[0]:
-            rng = _ray_obstacles(obst, x, y, dx, dy, rng)
-        obs[base + 4 + r] = rng
+        out[2 * j], out[2 * j + 1] = bx, by
+
+
+@numba.njit(cache=True)
+def heading_into(out: np.ndarray, heading: float) -> None:
+    """``out[:2] = cos, sin`` of the heading (the heading part of the observation)."""
+    out[0], out[1] = math.cos(heading), math.sin(heading)
+
+
+@numba.njit(cache=True)
+def clip_into(obs: np.ndarray, low: np.ndarray, high: np.ndarray) -> None:
+    """Clip ``obs`` to ``[low, high]`` element by element, in place."""
     for i in range(obs.shape[0]):
         obs[i] = min(high[i], max(low[i], obs[i]))

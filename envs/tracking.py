@@ -130,12 +130,12 @@ class PurePursuit:
     def act_env(self, env: Any) -> np.ndarray:
         """Normalised action from the env's state: all remaining waypoints, not only the observed K."""
         u = env.unwrapped
-        x, y, th = u.world.pose
+        x, y, th = u.pose
         wp = u.path_xy[min(u.waypoint_index, len(u.path_xy) - 1):]
         c, s = math.cos(th), math.sin(th)
         dx, dy = wp[:, 0] - x, wp[:, 1] - y
         body = np.column_stack((c * dx + s * dy, -s * dx + c * dy))
-        return self.action(body, u.world.velocity[0])
+        return self.action(body, u.vehicle.velocity[0])
 
     def action(self, points: np.ndarray, v: float) -> np.ndarray:
         """Normalised action from the remaining path ``points`` (M, 2) in the body frame and the speed."""

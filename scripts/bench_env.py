@@ -54,33 +54,36 @@ def bench_parts(env: gym.Env, poses: list, actions: np.ndarray) -> dict[str, flo
     g = u.grid
     out: dict[str, float] = {}
     u.reset(seed=0)
-    w = u.world
+    w, agv = u.world, u.vehicle
     total = 0.0
     vmax, wmax = u.spec_agv.max_speed, u.spec_agv.max_yaw_rate
     for k0 in range(0, len(actions), 200):  # restart from a recorded pose every 200 steps (not timed)
-        w.build(g, poses[k0])
+        w.build(g)
+        w.add_vehicle(agv, poses[k0])
         t = time.perf_counter()
         for a in actions[k0:k0 + 200]:
-            w.step(float(a[0]) * vmax, float(a[1]) * wmax, u.frame_skip)
+            agv.command(float(a[0]) * vmax, float(a[1]) * wmax)
+            w.step(u.frame_skip)
         total += time.perf_counter() - t
     out["physics"] = total / len(actions)
     buf = np.empty(u.n_rays)
     t = time.perf_counter()
     for x, y, th in poses:
-        cast_rays_into(g.occupancy, g.cell_size, x, y, th, u._angles, u.ray_range, buf)
+        cast_rays_into(g.occupancy, g.cell_size, x, y, th, u.vehicle.angles, u.ray_range, buf)
     out["rays"] = (time.perf_counter() - t) / len(poses)
     t = time.perf_counter()
     for x, y, th in poses:
         footprint_clearance(g.occupancy, g.cell_size, x, y, th, u.spec_agv.length, u.spec_agv.width)
     out["clearance"] = (time.perf_counter() - t) / len(poses)
     # pymunk segment queries for the same rays
-    w.build(g, poses[0])
-    w.shape.filter = pymunk.ShapeFilter(categories=1)
+    w.build(g)
+    w.add_vehicle(agv, poses[0])
+    agv.shape.filter = pymunk.ShapeFilter(categories=1)
     filt = pymunk.ShapeFilter(mask=pymunk.ShapeFilter.ALL_MASKS() ^ 1)
     sub = poses[: max(1, len(poses) // 4)]
     t = time.perf_counter()
     for x, y, th in sub:
-        for a in u._angles:
+        for a in u.vehicle.angles:
             end = (x + u.ray_range * math.cos(th + a), y + u.ray_range * math.sin(th + a))
             w.space.segment_query_first((x, y), end, 0.0, filt)
     out["pymunk rays"] = (time.perf_counter() - t) / len(sub)
@@ -122,7 +125,7 @@ def bench_reset_planning(n: int) -> float:
     env.reset(seed=0)
     total = 0.0
     for _ in range(n):
-        env.unwrapped._plan_cache.clear()
+        env.unwrapped.tasks.plan_cache.clear()
         t = time.perf_counter()
         env.reset()
         total += time.perf_counter() - t

@@ -48,8 +48,8 @@ def main() -> None:
     def reference() -> np.ndarray:
         u = env
         rays = u._last_obs[u.obs_slices["rays"]].astype(np.float64)
-        return draw_scene(u.grid, u.start, u._goal_xy, u._wp, u._progress.index, u.n_waypoints, np.asarray(u._trace),
-                          u.world.pose, rays, u._angles, (u.spec_agv.length, u.spec_agv.width), u.render_cell_px)
+        return draw_scene(u.grid, u.start, u.goal_xy, u.path_xy, u.waypoint_index, u.n_waypoints, u.trajectory,
+                          u.pose, rays, u.vehicle.angles, (u.spec_agv.length, u.spec_agv.width), u.render_cell_px)
 
     assert np.array_equal(env.render(), reference()), "the cached frame differs from the reference drawing"
     step_t, frame_t, ref_t = [], [], []
@@ -72,7 +72,7 @@ def main() -> None:
     step, frame, ref = (statistics.median(v) for v in (step_t, frame_t, ref_t))
     h, w = env.grid.shape
     print(f"default map {h}x{w}, {args.px} px per cell ({h * args.px}x{w * args.px} frames), trace of "
-          f"{len(env._trace)} points, medians of {args.repeats} repeats")
+          f"{len(env.trajectory)} points, medians of {args.repeats} repeats")
     print(f"env.step (unwrapped)           {step * 1e6:9.1f} us")
     print(f"env.render() (static cached)   {frame * 1e6:9.1f} us = {frame / step:6.1f} steps")
     print(f"draw_scene (full redraw)       {ref * 1e6:9.1f} us = {ref / step:6.1f} steps")

@@ -79,7 +79,7 @@ def test_soak_obstacles_never_inside_walls_or_each_other() -> None:
                     else:
                         d = footprint_clearance(g.occupancy, g.cell_size, x, y, math.atan2(s, c), 2 * a, 2 * b)
                     worst_wall = min(worst_wall, d)
-                rad = env._dyn.radius
+                rad = env.world.movers.radius
                 for i in range(len(ob)):
                     for j in range(i + 1, len(ob)):
                         worst_pair = min(worst_pair, math.dist(ob[i, :2], ob[j, :2]) - rad[i] - rad[j])

@@ -136,7 +136,7 @@ def test_domain_randomisation_is_seeded_and_per_episode() -> None:
     for seed in (0, 1, 0):
         env.reset(seed=seed)
         specs.append(env.spec_agv)
-        assert env.world.spec is env.spec_agv
+        assert env.vehicle.spec is env.spec_agv
     assert specs[0] == specs[2] != specs[1]
     s = specs[0]
     assert 0.6 * 0.8 <= s.length <= 0.6 * 1.1 and math.isclose(s.length / 0.6, s.width / 0.4)
@@ -172,3 +172,21 @@ def test_default_episodes_draw_nothing_from_np_random() -> None:
     env = AGVGridEnv()  # fixed map, corner task, A*, no noise, no randomisation: nothing to draw
     env.reset(seed=0)
     assert env.np_random.bit_generator.state == seeding.np_random(0)[0].bit_generator.state
+
+
+@pytest.mark.parametrize(("achieved", "desired", "words"), [
+    (None, (1.0, 2.0), r"shapes \(\) and \(2,\)"),
+    ((np.nan, 1.0), (1.0, 1.0), "got a NaN, an infinity or None"),
+    ((None, 1.0), (1.0, 1.0), "got a NaN, an infinity or None"),
+    ((1.0, 2.0, 3.0), (1.0, 2.0, 3.0), r"shapes \(3,\) and \(3,\)"),
+    ((1.0, 2.0, 3.0, 4.0), (1.0, 2.0, 3.0, 4.0), r"shapes \(4,\) and \(4,\)"),
+    (np.zeros((3, 2)), np.zeros((2, 2)), r"shapes \(3, 2\) and \(2, 2\)"),
+    ("xy", (1.0, 2.0), "of shape"),
+])
+def test_compute_reward_refuses_goals_it_cannot_score(achieved, desired, words) -> None:
+    """Issue 20 item 18: a NaN or None scored as reached and any last axis was taken; now a ValueError naming the shapes."""
+    env = AGVGridEnv(obs_mode="goal", planner=None)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=words):
+        env.compute_reward(achieved, desired, {})
+    assert env.compute_reward(np.zeros((3, 2)), np.array([0.1, 0.0]), [{}] * 3).tolist() == [0.0, 0.0, 0.0]

@@ -196,3 +196,29 @@ def test_unconnected_scenario_is_an_error_naming_it() -> None:
     env.reset(seed=0)
     with pytest.raises(ValueError, match=r"scenarios\[1\]: start \(4, 0\)"):
         env.reset()
+
+
+ONE_FREE = GridMap(np.array([[0, 1, 1], [1, 1, 1]], bool), name="onefree")
+
+
+@pytest.mark.parametrize("grid", [ONE_FREE, GridMap(np.zeros((1, 1), bool), name="1x1")], ids=["one-free", "1x1"])
+def test_drawn_tasks_on_a_map_with_one_free_cell_are_refused(grid: GridMap) -> None:
+    """Issue 20 item 19: a drawn task with start == goal would score as an instant success; every drawer refuses it."""
+    for draw in (lambda: random_task(grid, 0), lambda: random_partner(grid, (0, 0), 0), lambda: corner_task(grid),
+                 lambda: corners_or_nearest(grid)):
+        with pytest.raises(ValueError, match=f"{grid.name}: .* has 1 free cell; a task needs two distinct"):
+            draw()
+    for kwargs in ({"start": "random", "goal": "random"}, {"start": "random", "goal": (0, 0)}, {"goal": "random"}, {}):
+        with pytest.raises(ValueError, match="a task needs two distinct connected free cells"):
+            AGVGridEnv(map=grid, planner=None, footprint=(0.3, 0.2), **kwargs)
+    env = AGVGridEnv(map=grid, start=(0, 0), goal=(0, 0), planner=None, footprint=(0.3, 0.2))  # given cells: as asked
+    assert env.reset(seed=0)[1]["pose"][:2] == grid.centre((0, 0))
+    with pytest.raises(ValueError, match="a task needs two distinct"):
+        env.reset(seed=0, options={"task": "random"})
+
+
+def test_corner_task_never_gives_one_cell_twice() -> None:
+    # a region whose one cell (1, 2) is nearest both corners: the goal becomes the region's farthest cell
+    g = GridMap(np.array([[1, 1, 1, 1, 1], [1, 1, 0, 1, 1], [1, 1, 0, 1, 1], [1, 1, 0, 1, 1]], bool))
+    start, goal = corner_task(g)
+    assert start != goal and {start, goal} <= {(1, 2), (2, 2), (3, 2)}

@@ -246,7 +246,7 @@ def test_tracker_motion_stays_inside_the_checked_region(seed):
     while not done:
         obs, _, term, trunc, info = env.step(tracker(obs))
         done = term or trunc
-        x, y, th = env.unwrapped.world.pose
+        x, y, th = env.unwrapped.pose
         corners = np.asarray(footprint_corners(x, y, th, fp.length, fp.width))
         edge = np.concatenate([corners + f * (np.roll(corners, -1, axis=0) - corners) for f in np.linspace(0, 1, 6)])
         pts = np.column_stack((edge[:, 0], h * l - edge[:, 1]))  # the simulator's frame -> x = col, y = row

@@ -11,8 +11,21 @@ import pytest
 
 from agv_aco import GridMap, default_map, random_map
 from envs import AGVGridEnv
-from envs.physics import AGVSpec, World, merge_boxes
 from envs.sensors import cast_rays, footprint_clearance, footprint_corners
+from envs.vehicle import AGVSpec, Vehicle
+from envs.world import World, merge_boxes
+
+
+def one_agv(grid: GridMap, spec: AGVSpec | None = None, dt: float = 0.02,
+            pose: tuple[float, float, float] = (0.5, 0.5, 0.0)) -> tuple[World, Vehicle]:
+    """A world of ``grid`` with one vehicle at ``pose``."""
+    world = World(grid, dt)
+    return world, world.add_vehicle(Vehicle(spec), pose)
+
+
+def drive(world: World, agv: Vehicle, speed: float, yaw_rate: float, n: int) -> None:
+    agv.command(speed, yaw_rate)
+    world.step(n)
 
 
 def test_merged_boxes_cover_exactly_the_blocked_cells() -> None:
@@ -25,26 +38,26 @@ def test_merged_boxes_cover_exactly_the_blocked_cells() -> None:
 
 
 def test_driving_into_a_wall_at_top_speed_collides_and_stops() -> None:
-    world = World(GridMap(np.zeros((3, 8), bool)), AGVSpec(max_accel=100.0), dt=0.02, pose=(1.5, 1.5, 0.0))
+    world, agv = one_agv(GridMap(np.zeros((3, 8), bool)), AGVSpec(max_accel=100.0), dt=0.02, pose=(1.5, 1.5, 0.0))
     for _ in range(400):  # 8 s at 1 m/s, 6.2 m to the east wall: it gets there and keeps pushing
-        world.step(1.0, 0.0, 1)
-    x, y, th = world.pose
-    assert world.collisions == 1 and world.in_contact
+        drive(world, agv, 1.0, 0.0, 1)
+    x, y, th = agv.pose
+    assert agv.contacts.collisions == 1 and agv.contacts.in_contact
     assert 8.0 - 0.3 - 0.01 < x <= 8.0 - 0.3 + 0.01  # front face at the wall, barely penetrating
-    assert abs(world.velocity[0]) < 1e-3 and world.contact_time > 0.5
-    world.step(-1.0, 0.0, 25)
-    assert not world.in_contact and world.collisions == 1
+    assert abs(agv.velocity[0]) < 1e-3 and agv.contacts.contact_time > 0.5
+    drive(world, agv, -1.0, 0.0, 25)
+    assert not agv.contacts.in_contact and agv.contacts.collisions == 1
 
 
 def test_no_tunnelling_through_a_thin_obstacle_at_top_speed() -> None:
     occ = np.zeros((3, 10), bool)
     occ[:, 5] = True  # a wall of obstacle cells across the map
     spec = AGVSpec(max_speed=5.0, max_accel=50.0, traction=5.0)
-    world = World(GridMap(occ), spec, dt=0.02, pose=(1.5, 1.5, 0.0))
+    world, agv = one_agv(GridMap(occ), spec, dt=0.02, pose=(1.5, 1.5, 0.0))
     for _ in range(300):  # at the tunnelling limit the env allows: 0.1 m per substep, a quarter of the width
-        world.step(5.0, 0.0, 1)
-        assert world.pose[0] < 5.0 - 0.3 + 0.1 + 1e-6  # penetrates at most one substep's travel
-    assert world.collisions >= 1 and world.pose[0] == pytest.approx(4.7, abs=0.02)  # pushed back out
+        drive(world, agv, 5.0, 0.0, 1)
+        assert agv.pose[0] < 5.0 - 0.3 + 0.1 + 1e-6  # penetrates at most one substep's travel
+    assert agv.contacts.collisions >= 1 and agv.pose[0] == pytest.approx(4.7, abs=0.02)  # pushed back out
 
 
 def test_random_action_soak_never_puts_the_centre_in_an_obstacle() -> None:
@@ -77,18 +90,21 @@ def test_contact_time_and_collision_count_per_contact_period() -> None:
 
 
 def test_world_pickles_by_rebuilding() -> None:
-    world = World(default_map(), pose=(0.5, 19.5, -0.7))
-    world.step(1.0, 0.2, 30)
+    world, agv = one_agv(default_map(), pose=(0.5, 19.5, -0.7))
+    drive(world, agv, 1.0, 0.2, 30)
     clone = pickle.loads(pickle.dumps(world))
-    assert clone.pose == pytest.approx(world.pose) and clone.velocity == pytest.approx(world.velocity)
-    clone.step(1.0, 0.0, 5)
+    twin = clone.vehicles[0]
+    assert twin.pose == agv.pose and twin.velocity == agv.velocity and clone.time == world.time
+    for w, v in ((world, agv), (clone, twin)):  # the clone drives on as the original (the solver's warm start aside)
+        drive(w, v, 1.0, 0.0, 5)
+    assert twin.pose == pytest.approx(agv.pose, abs=1e-3) and twin.v_cmd == agv.v_cmd
 
 
 def _pymunk_rays(grid: GridMap, x: float, y: float, angles: np.ndarray, rng: float) -> np.ndarray:
-    world = World(grid, pose=(x, y, 0.0))
+    world, agv = one_agv(grid, pose=(x, y, 0.0))
     out = []
     filt = pymunk.ShapeFilter(mask=pymunk.ShapeFilter.ALL_MASKS() ^ 1)
-    world.shape.filter = pymunk.ShapeFilter(categories=1)
+    agv.shape.filter = pymunk.ShapeFilter(categories=1)
     for a in angles:
         end = (x + rng * math.cos(a), y + rng * math.sin(a))
         hit = world.space.segment_query_first((x, y), end, 0.0, filt)
@@ -146,9 +162,11 @@ def test_footprint_clearance_matches_brute_force() -> None:
 
 
 def test_a_world_pickled_in_contact_does_not_count_a_new_collision() -> None:
-    world = World(GridMap(np.zeros((3, 4), bool)), pose=(2.0, 1.5, 0.0))
-    world.step(1.0, 0.0, 150)
-    assert world.in_contact and world.collisions == 1
+    world, agv = one_agv(GridMap(np.zeros((3, 4), bool)), pose=(2.0, 1.5, 0.0))
+    drive(world, agv, 1.0, 0.0, 150)
+    assert agv.contacts.in_contact and agv.contacts.collisions == 1
     clone = pickle.loads(pickle.dumps(world))
-    clone.step(1.0, 0.0, 10)
-    assert clone.in_contact and clone.collisions == 1 and clone.contact_time > world.contact_time
+    twin = clone.vehicles[0]
+    drive(clone, twin, 1.0, 0.0, 10)
+    assert twin.contacts.in_contact and twin.contacts.collisions == 1
+    assert twin.contacts.contact_time > agv.contacts.contact_time

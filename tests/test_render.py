@@ -21,8 +21,8 @@ REFERENCE = Path(__file__).parent / "data" / "render_reference.npz"
 
 def _reference_frame(u: AGVGridEnv) -> np.ndarray:
     rays = u._last_obs[u.obs_slices["rays"]].astype(np.float64)
-    return draw_scene(u.grid, u.start, u._goal_xy, u._wp if u.path is not None else None, u._progress.index,
-                      u.n_waypoints, np.asarray(u._trace), u.world.pose, rays, u._angles,
+    return draw_scene(u.grid, u.start, u.goal_xy, u.path_xy if u.path is not None else None, u.waypoint_index,
+                      u.n_waypoints, u.trajectory, u.pose, rays, u.vehicle.angles,
                       (u.spec_agv.length, u.spec_agv.width), u.render_cell_px)
 
 

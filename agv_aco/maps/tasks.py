@@ -10,6 +10,10 @@
 * :func:`random_partner`: a random cell connected to a given one, far from it (one end of a task fixed).
 * :func:`check_task`: a ValueError naming both cells when a task's cells are blocked or not connected.
 
+Every drawn task has two distinct cells: a map (or region) with a single free cell has no task, and
+each function that draws one says so with a ValueError naming the map instead of giving start == goal
+(which a simulator would score as an instant success).
+
 Connectivity follows the default move rules (8 moves, no corner cutting; :mod:`agv_aco.core.connectivity`).
 """
 
@@ -31,20 +35,30 @@ def _rng(seed: int | np.random.Generator | None, name: str = "seed") -> np.rando
     return s if isinstance(s, np.random.Generator) else np.random.default_rng(s)
 
 
+def _two_cells(grid: GridMap, rows: np.ndarray, what: str) -> None:
+    """A ValueError naming the map when the region of ``rows`` has fewer than two cells (no task to draw)."""
+    if len(rows) < 2:
+        raise ValueError(f"{grid.name or repr(grid)}: {what} has {len(rows)} free cell{'s' if len(rows) != 1 else ''}; "
+                         "a task needs two distinct connected free cells")
+
+
 def corner_task(grid: GridMap) -> Task:
     """The free cells nearest (Euclidean) the top-left and bottom-right corners, in the largest connected region."""
     region = largest_region(grid)
     rows, cols = np.nonzero(region)
+    _two_cells(grid, rows, "its largest connected region")
     h, w = grid.shape
     i = int(np.argmin(rows.astype(float) ** 2 + cols.astype(float) ** 2))
     j = int(np.argmin((h - 1 - rows).astype(float) ** 2 + (w - 1 - cols).astype(float) ** 2))
+    if i == j:  # one cell nearest both corners (an odd region): the goal is the region's cell farthest from it
+        j = int(np.argmax((rows - rows[i]).astype(float) ** 2 + (cols - cols[i]).astype(float) ** 2))
     return (int(rows[i]), int(cols[i])), (int(rows[j]), int(cols[j]))
 
 
 def corners_or_nearest(grid: GridMap) -> Task:
     """The top-left and bottom-right cells if both are free and connected, else :func:`corner_task`."""
     a, b = (0, 0), (grid.height - 1, grid.width - 1)
-    if grid.is_free(a) and grid.is_free(b) and connected(grid, a, b):
+    if a != b and grid.is_free(a) and grid.is_free(b) and connected(grid, a, b):
         return a, b
     return corner_task(grid)
 
@@ -61,7 +75,11 @@ def random_task(grid: GridMap, rng_or_seed: int | np.random.Generator | None, mi
     min_fraction = check_real("min_fraction", min_fraction, 0.0, 1.0)
     tries = check_int("tries", tries, 1)
     rows, cols = np.nonzero(largest_region(grid))
-    return _draw_pair(rows, cols, rng, min_fraction * math.hypot(*grid.shape), tries)
+    _two_cells(grid, rows, "its largest connected region")
+    start, goal = _draw_pair(rows, cols, rng, min_fraction * math.hypot(*grid.shape), tries)
+    if start == goal:
+        raise ValueError(f"{tries} random draws gave the same cell twice every time; draw more (tries)")
+    return start, goal
 
 
 def _draw_pair(rows: np.ndarray, cols: np.ndarray, rng: np.random.Generator, want: float, tries: int) -> Task:
@@ -84,6 +102,7 @@ def random_partner(grid: GridMap, cell: Cell, rng_or_seed: int | np.random.Gener
     rng = _rng(rng_or_seed, "rng_or_seed")
     cell = grid.check_cell(cell, "cell")
     rows, cols = np.nonzero(connected_region(grid, cell))
+    _two_cells(grid, rows, f"the region of cell {cell}")
     want = min_fraction * math.hypot(*grid.shape)
     best, best_d = 0, -1.0
     for _ in range(check_int("tries", tries, 1)):
@@ -93,6 +112,8 @@ def random_partner(grid: GridMap, cell: Cell, rng_or_seed: int | np.random.Gener
             best, best_d = k, d
         if d >= want:
             break
+    if best_d <= 0.0:
+        raise ValueError(f"{tries} random draws gave cell {cell} itself every time; draw more (tries)")
     return int(rows[best]), int(cols[best])
 
 
@@ -118,6 +139,7 @@ def random_tasks(grid: GridMap, n: int, seed: int, min_fraction: float = 0.4, tr
     min_fraction = check_real("min_fraction", min_fraction, 0.0, 1.0)
     tries = check_int("tries", tries, 1)
     rows, cols = np.nonzero(largest_region(grid))  # once: every draw is random_task's on this region
+    _two_cells(grid, rows, "its largest connected region")
     want = min_fraction * math.hypot(*grid.shape)
     out: list[Task] = []
     seen: set[frozenset] = set()

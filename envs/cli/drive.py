@@ -28,6 +28,7 @@ from envs.eval.drivers import driver_factory
 from envs.eval.rollout import COLUMNS, RolloutRecord, rollout
 from envs.eval.specs import check_specs
 from envs.render import AGV, AGV_FRONT, BLOCKED, FREE, GOAL, GRID, NEXT, PATH, RAY, START, TRACE, has_display
+from envs.vehicle import BODY_TEXT
 
 VIDEO_SUFFIXES = (".gif", ".mp4")
 #: the colours of the env's frames: a GIF palette that keeps them exactly
@@ -72,7 +73,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--task", choices=["corners", "random"], default="corners",
                    help="start/goal when not given: nearest free cells to the corners (default) or a seeded random pair")
     p.add_argument("--seed", type=seed_arg, default=0, help="run seed (planner, start noise, random task; default 0)")
-    p.add_argument("--footprint", default="0.6,0.4", help="AGV LENGTH,WIDTH in m (default 0.6,0.4)")
+    p.add_argument("--footprint", default=BODY_TEXT, help=f"AGV LENGTH,WIDTH in m (default {BODY_TEXT})")
     p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
                    help="extra AGVGridEnv argument, repeatable (e.g. --env max_speed=2 --env time_limit=200)")
     p.add_argument("--stuck-time", default="8", help="end the run as stuck after this many simulated seconds "

@@ -36,6 +36,7 @@ from envs.eval.store import lock_path
 from envs.eval.summary import summarize, summary_columns, summary_markdown
 from envs.eval.sweep import DEFAULT_PLANNERS, run_sweep
 from envs.rl.drivers import register_driver_kinds
+from envs.vehicle import BODY_TEXT
 
 #: random maps are held in memory: --maps x --size cells above this are refused up front
 MAX_MAP_CELLS = 200_000_000
@@ -103,7 +104,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "shelf_depth, shelf_rows, shelf_cols, aisle, end_width, border), repeatable")
     p.add_argument("--seed", type=int, default=0, help="base seed: random maps S..S+N-1, run seeds S..S+K-1 (default 0)")
     p.add_argument("--seeds-per-map", type=int, default=1, help="runs per (map, planner), seeds S..S+K-1 (default 1)")
-    p.add_argument("--footprint", default="0.6,0.4", help="AGV LENGTH,WIDTH in m (default 0.6,0.4)")
+    p.add_argument("--footprint", default=BODY_TEXT, help=f"AGV LENGTH,WIDTH in m (default {BODY_TEXT})")
     p.add_argument("--dynamic", type=int, default=None, metavar="N",
                    help="N moving obstacles in every run (shorthand for --env dynamic_obstacles=N; the dict form "
                         "through --env dynamic_obstacles=count:6,behaviour:crossing)")

@@ -33,6 +33,7 @@ from envs.eval.drivers import Driver, driver_factory
 from envs.eval.specs import EvalSpec, parse_eval_spec
 from envs.local import LocalDriver
 from envs.tracking import TURN_TOLERANCE, PurePursuit
+from envs.vehicle import BODY_SIZE
 
 
 @dataclass
@@ -183,7 +184,7 @@ def rollout(grid: GridMap, start: Cell, goal: Cell, spec: str | EvalSpec, seed: 
         plan_spec = parse_eval_spec(getattr(driver, "planner", "astar") or "astar") if driver.needs_plan else None
     else:
         plan_spec = es
-    fp = kw.get("footprint", (0.6, 0.4))
+    fp = kw.get("footprint", BODY_SIZE)
     rec.footprint_length, rec.footprint_width = float(fp[0]), float(fp[1])
 
     path: list[Cell] | None = None

@@ -125,7 +125,7 @@ class LocalDriver:
 
     def _marked(self, inflate: float, predict: float) -> np.ndarray:
         u = self.env
-        x, y, _ = u.world.pose
+        x, y, _ = u.pose
         return mark_obstacles(u.grid, u.obstacles, u.obstacle_velocities(), x, y, self.config.sense_range, predict,
                               inflate)
 
@@ -138,7 +138,7 @@ class LocalDriver:
         if t - self._t_best < cfg.replan_after or u.path is None:
             return
         self._t_best = t  # try again after another replan_after seconds
-        x, y, _ = u.world.pose
+        x, y, _ = u.pose
         here = u.grid.cell_at(x, y)
         if not u.grid.is_free(here):
             return
@@ -152,13 +152,13 @@ class LocalDriver:
 
     def _follow(self, cells: list | None, points: np.ndarray | None = None) -> np.ndarray:
         u = self.env
-        x, y, th = u.world.pose
+        x, y, th = u.pose
         if points is None:
             points = u.path_xy[min(u.waypoint_index, len(u.path_xy) - 1):]
         c, s = math.cos(th), math.sin(th)
         dx, dy = points[:, 0] - x, points[:, 1] - y
         body = np.column_stack((c * dx + s * dy, -s * dx + c * dy))
-        return self.pp.action(body, u.world.velocity[0])
+        return self.pp.action(body, u.vehicle.velocity[0])
 
     def act(self, obs: Any = None) -> np.ndarray:
         u, cfg = self.env, self.config
@@ -167,7 +167,7 @@ class LocalDriver:
         if cfg.local == "dwa":
             return self.dwa.act(obs)
         if cfg.local == "window" and u.path is not None and len(u.obstacles):
-            x, y, _ = u.world.pose
+            x, y, _ = u.pose
             here = u.grid.cell_at(x, y)
             if u.grid.is_free(here):
                 marked = self._marked(cfg.window_inflate, cfg.window_predict)

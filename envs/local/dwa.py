@@ -215,14 +215,14 @@ class DWA:
         """(v m/s, w rad/s) towards the env's path (or ``path_xy`` from ``index``) among the obstacles."""
         u, p = self.env, self.params
         s = u.spec_agv
-        x, y, th = u.world.pose
-        v0, w0 = u.world.v_cmd, u.world.w_cmd
+        x, y, th = u.pose
+        v0, w0 = u.vehicle.v_cmd, u.vehicle.w_cmd
         if path_xy is None:
             path_xy, index = u.path_xy, u.waypoint_index
         tx, ty = target_point(path_xy, int(index), x, y, p.lookahead)
         i0 = max(0, min(int(index), len(path_xy) - 1) - 1)
         near = np.ascontiguousarray(path_xy[i0:i0 + 5], dtype=np.float64).reshape(-1, 2)
-        gx, gy = u._goal_xy
+        gx, gy = u.goal_xy
         d_goal = math.hypot(gx - x, gy - y)
         a_brake = 0.5 * s.max_accel
         v_cap = max(0.05, math.sqrt(2.0 * a_brake * max(0.0, d_goal - 0.05)))

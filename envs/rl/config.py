@@ -8,6 +8,7 @@ from typing import Any
 
 from agv_aco.validate import Int, Pair, check_choice, check_int, check_real
 from envs.config import EnvConfig
+from envs.observation import layout_keys
 
 #: map seed ranges: training maps come from [TRAIN_SEED_BASE, VAL_SEED_BASE), validation and test maps above
 TRAIN_SEED_BASE = 0
@@ -17,9 +18,9 @@ OBS_SETTINGS = ("waypoints", "goal")
 ALGOS = ("ppo", "sac")
 #: 2: ``algo`` and the SAC fields (a version-1 file is a PPO run: the new fields take their defaults)
 CONFIG_VERSION = 2
-#: env arguments that fix the flat observation's layout and scale (a driver pins them for the evaluation)
-OBS_LAYOUT_KEYS = ("n_rays", "ray_range", "n_waypoints", "obs_distance_clip", "max_speed", "max_yaw_rate",
-                   "obs_obstacles")
+#: env arguments that fix the flat observation's layout and scale (a driver pins them for the evaluation): the
+#: sensor parts' layout keys (:func:`envs.observation.layout_keys`)
+OBS_LAYOUT_KEYS = layout_keys()
 #: env arguments of the scene that the evaluation decides (not pinned by a driver): the moving obstacles, the
 #: episode length, the planner; and the training-only episode settings
 SCENE_KEYS = ("dynamic_obstacles", "time_limit", "planner", "terminate_on_collision", "reward_weights", "render_mode",
