@@ -26,8 +26,9 @@ from footprint_sweep import patch_map  # noqa: E402
 from agv_aco.core.footprint import Footprint, footprint_tables  # noqa: E402
 from agv_aco.maps import load_map, read_scenarios, scenario_map_path  # noqa: E402
 from agv_aco.planners import plan, warm_up  # noqa: E402
+from envs.vehicle import BODY_SIZE  # noqa: E402
 
-FOOTPRINTS = ((0.6, 0.4), (1.0, 0.7))
+FOOTPRINTS = (BODY_SIZE, (1.0, 0.7))  # the simulator's default body and a larger one
 
 
 def _time(fn) -> float:

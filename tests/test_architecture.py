@@ -278,6 +278,76 @@ def test_every_import_of_a_project_module_resolves(project) -> None:
     assert not bad, "imports of project modules that do not exist:\n" + "\n".join(bad)
 
 
+# --- the simulator's shape (issue 21) ----------------------------------------------------------
+#: the simulator's default body, length and width (m), as a literal pair or as text ("0.6,0.4", "0.6x0.4")
+BODY_LITERAL = (0.6, 0.4)
+BODY_TEXT = re.compile(r"\b0\.6\s*[,x]\s*0\.4\b")
+
+
+def body_size_literals(path: Path, root: Path = ROOT) -> list[str]:
+    """Where a file writes the default body size: a tuple ``(0.6, 0.4)`` or a string naming it (docstrings aside)."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    skip = docstring_nodes(tree)
+    out = []
+    for n in ast.walk(tree):
+        if isinstance(n, ast.Tuple) and len(n.elts) == 2 and all(isinstance(e, ast.Constant) for e in n.elts) \
+                and tuple(e.value for e in n.elts) == BODY_LITERAL:
+            out.append(f"{path.relative_to(root)}:{n.lineno}")
+        elif isinstance(n, ast.Constant) and isinstance(n.value, str) and id(n) not in skip and BODY_TEXT.search(n.value):
+            out.append(f"{path.relative_to(root)}:{n.lineno}")
+    return out
+
+
+def test_the_default_body_size_is_written_once() -> None:
+    files = [p for d in ("agv_aco", "envs", "scripts") for p in sorted((ROOT / d).rglob("*.py"))]
+    found = [hit for p in files for hit in body_size_literals(p)]
+    assert len(found) == 1 and found[0].startswith("envs/vehicle.py:"), (
+        "the default body size must be written once, as envs.vehicle.BODY_SIZE (import it elsewhere):\n"
+        + "\n".join(found))
+
+
+def test_body_size_finder_sees_tuples_and_text(tmp_path: Path) -> None:
+    f = tmp_path / "probe.py"
+    f.write_text('"""Docstring 0.6 x 0.4 is fine."""\nA = (0.6, 0.4)\nB = "0.6,0.4"\nC = (0.6, 0.5)\nD = "0.6x0.4 m"\n')
+    assert body_size_literals(f, tmp_path) == ["probe.py:2", "probe.py:3", "probe.py:5"]
+
+
+def test_the_env_class_is_at_most_400_lines() -> None:
+    tree = ast.parse((ROOT / "envs" / "env.py").read_text())
+    cls = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "AGVGridEnv")
+    assert cls.end_lineno - cls.lineno + 1 <= 400, "AGVGridEnv grew past 400 lines: move a part into its own module"
+
+
+#: the functions of envs longer than 80 lines when the rule came in, each owned by another change: they may shrink
+#: or go, not grow, and no other may join them
+LONG_FUNCTIONS_TO_SPLIT = {"envs/cli/reproduce.py:run": 103, "envs/eval/rollout.py:rollout": 100,
+                           "envs/rl/train.py:_callback": 87}
+
+
+def long_functions(root: Path, package: str, limit: int = 80) -> dict[str, int]:
+    """``file:name`` -> lines of every function of ``package`` longer than ``limit`` lines that numba does not compile."""
+    out = {}
+    for path in sorted((root / package).rglob("*.py")):
+        for n in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+            if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)) and n.end_lineno - n.lineno + 1 > limit \
+                    and not any("numba" in ast.unparse(d) or "njit" in ast.unparse(d) for d in n.decorator_list):
+                out[f"{path.relative_to(root).as_posix()}:{n.name}"] = n.end_lineno - n.lineno + 1
+    return out
+
+
+def test_no_long_functions_in_envs() -> None:
+    bad = {k: v for k, v in long_functions(ROOT, "envs").items() if v > LONG_FUNCTIONS_TO_SPLIT.get(k, 80)}
+    assert not bad, f"functions over 80 lines in envs (split them; numba kernels aside): {bad}"
+
+
+def test_long_function_finder(tmp_path: Path) -> None:
+    (tmp_path / "pkg").mkdir()
+    body = "\n".join(f"    x{i} = {i}" for i in range(85))
+    (tmp_path / "pkg" / "m.py").write_text(f"import numba\n\ndef long():\n{body}\n\n@numba.njit\ndef kernel():\n{body}\n"
+                                           f"\ndef short():\n    return 1\n")
+    assert long_functions(tmp_path, "pkg") == {"pkg/m.py:long": 86}
+
+
 # --- the checkers catch violations --------------------------------------------------------------
 def _graph(edges: dict[str, list[str]]) -> dict[str, list[Edge]]:
     return {m: [Edge(m, t, i + 1) for i, t in enumerate(ts)] for m, ts in edges.items()}
