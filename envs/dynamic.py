@@ -143,6 +143,8 @@ class DynamicObstaclesRule(Rule):
             key, v = key.strip(), v.strip()
             if not sep:
                 raise ValueError(f"{name} must be N or key:value,key:value (e.g. count:6,behaviour:crossing), got {text!r}")
+            if key in out:  # the last value would win without a word
+                raise ValueError(f"{name}: {key} is given twice in {text!r}; give each key once")
             if key == "count":
                 try:
                     out[key] = int(v)
@@ -184,6 +186,38 @@ def check_fits(spec: DynamicSpec, cell_size: float) -> None:
     if worst >= 0.5 * cell_size:
         raise ValueError(f"dynamic_obstacles of kinds {', '.join(spec.kinds)} need cells larger than "
                          f"{2 * worst:.3g} m (bounding radius {worst:.3g} m < half a cell), the map's are {cell_size:g} m")
+
+
+def _segment_cells(a: Cell, b: Cell) -> list[Cell]:
+    """The cells the straight line between the centres of ``a`` and ``b`` passes through or touches at a corner."""
+    (r0, c0), (r1, c1) = a, b
+    n = max(1, int(math.ceil(10 * max(abs(r1 - r0), abs(c1 - c0)))))
+    length = math.hypot(r1 - r0, c1 - c0) or 1.0
+    nr, nc = -(c1 - c0) / length * 1e-6, (r1 - r0) / length * 1e-6  # both sides of the line: corner touches count
+    out: list[Cell] = []
+    for k in range(n + 1):
+        t = k / n
+        r, c = r0 + 0.5 + t * (r1 - r0), c0 + 0.5 + t * (c1 - c0)
+        for sgn in (-1.0, 1.0):
+            cell = (int(math.floor(r + sgn * nr)), int(math.floor(c + sgn * nc)))
+            if not out or out[-1] != cell:
+                out.append(cell)
+    return out
+
+
+def check_routes(routes: Sequence[Sequence[Cell]], grid: GridMap) -> None:
+    """Every cell of every fixed route on the map and free, and every leg between two of its cells clear of blocked
+    cells (an obstacle walks it in a straight line); a ValueError names the route, the index and the cell."""
+    for i, route in enumerate(routes):
+        for j, cell in enumerate(route):
+            grid.check_cell(cell, f"dynamic_obstacles['routes'][{i}][{j}]")
+        for j in range(len(route) - 1):
+            a, b = tuple(route[j]), tuple(route[j + 1])
+            hit = next((c for c in _segment_cells(a, b) if not grid.is_free(c)), None)
+            if hit is not None:
+                raise ValueError(f"dynamic_obstacles['routes'][{i}]: the leg from cell {a} (index {j}) to cell {b} "
+                                 f"(index {j + 1}) runs through blocked cell {hit}; give a route of free cells in "
+                                 "straight legs clear of walls")
 
 
 @numba.njit(cache=True)
@@ -316,10 +350,9 @@ class DynamicObstacles:
         n = spec.count
         kinds = [spec.kinds[int(rng.integers(len(spec.kinds)))] for _ in range(n)]
         if spec.routes is not None:
+            check_routes(spec.routes, grid)
             self._fixed = [list(r) for r in spec.routes]
             spawn = [r[0] for r in self._fixed]
-            for i, c in enumerate(spawn):
-                grid.check_cell(c, f"dynamic_obstacles['routes'][{i}]")
         else:
             cand = free[far]
             if len(cand) < n:

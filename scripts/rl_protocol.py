@@ -95,7 +95,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         if proc.returncode != 0:
             return {"command": " ".join(cmd), "returncode": proc.returncode, "stderr": log_file.read_text()[-2000:]}
         meta = json.loads(out.with_suffix(".json").read_text())
-        row = {"algo": algo, "obs": obs, "scene": scene, "seed": seed, "model": str(out), "command": " ".join(cmd),
+        row = {"algo": algo, "obs": obs, "scene": scene, "seed": seed, "model": _portable(out, args.out_dir),
+               "command": " ".join(cmd),
                "timesteps": meta["timesteps"], "cpu_s": meta["cpu_s"], "wall_s": meta["wall_s"],
                "process_wall_s": round(time.perf_counter() - t0, 1), "process_cpu_s": round(ru.ru_utime + ru.ru_stime, 1),
                "eval_wall_s": meta["eval_wall_s"],
@@ -174,6 +175,16 @@ def _rel(p: Path) -> str:
     """A path relative to the working directory when it is below it (shorter spec names in the CSV)."""
     r = os.path.relpath(p)
     return p.as_posix() if r.startswith("..") else Path(r).as_posix()
+
+
+def _portable(p: Path, out_dir: Path) -> str:
+    """A path for protocol.json that holds on any machine: relative to the repository root when below it, else to
+    the protocol's folder (never the absolute path of the machine that trained)."""
+    full = Path(os.path.abspath(p))
+    try:
+        return full.relative_to(ROOT).as_posix()
+    except ValueError:
+        return Path(os.path.relpath(full, os.path.abspath(out_dir))).as_posix()
 
 
 def _budget(model: str) -> str:

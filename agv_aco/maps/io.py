@@ -73,6 +73,10 @@ def read_movingai_map(path: str | os.PathLike, cell_size: float = 1.0) -> GridMa
     if not lines or not lines[0].lower().startswith("type"):
         found = lines[0] if lines else "an empty file"
         raise MapFormatError(path, 1, f"expected 'type octile', found {found!r}")
+    kind = lines[0].split()
+    if len(kind) != 2 or kind[0].lower() != "type" or kind[1].lower() != "octile":
+        # a hexagonal (or any other) grid has other neighbours: reading it as octile would plan through the wrong moves
+        raise MapFormatError(path, 1, f"expected 'type octile' (the only grid type this tool plans on), found {lines[0]!r}")
     # height and width may come in either order
     dims: dict[str, int] = {}
     for n in (1, 2):

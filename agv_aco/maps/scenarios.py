@@ -52,6 +52,8 @@ def read_scenarios(path: str | os.PathLike) -> list[Scenario]:
             opt = float(parts[8])
         except ValueError:
             raise MapFormatError(path, n, f"expected integers and a length, found {line!r}") from None
+        if not math.isfinite(opt) or opt < 0:
+            raise MapFormatError(path, n, f"expected an optimal length >= 0 (finite), found {parts[8].strip()!r}")
         text = parts[8].strip()
         decimals.append(len(text.split(".")[1]) if "." in text else 0)
         out.append(Scenario(b, parts[1], w, h, (sy, sx), (gy, gx), opt))

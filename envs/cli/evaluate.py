@@ -30,8 +30,8 @@ from envs.config import EnvConfig, env_rules
 from envs.env import AGVGridEnv
 from envs.eval.backends import BACKENDS, default_workers, make_backend
 from envs.eval.cases import MapCase, file_cases, generated_cases, scen_cases, warehouse_cases
-from envs.eval.manifest import RUN_OWNED_ENV, load_drivers, manifest_path
-from envs.eval.specs import EvalSpec, check_specs
+from envs.eval.manifest import RUN_OWNED_ENV, STATUS, load_drivers, manifest_path, read_manifest, write_status
+from envs.eval.specs import EvalSpec, check_specs, footprint_mismatch
 from envs.eval.store import lock_path
 from envs.eval.summary import summarize, summary_columns, summary_markdown
 from envs.eval.sweep import DEFAULT_PLANNERS, run_sweep
@@ -155,7 +155,10 @@ def _backend(args: argparse.Namespace, workers: int):
         raise ValueError("--address joins a Ray cluster: give it with --backend ray")
     if args.address is not None and not str(args.address).strip():
         raise ValueError("--address must be a Ray address (HOST:PORT, or 'auto'), got an empty text")
-    return make_backend(args.backend, workers, args.address)
+    backend = make_backend(args.backend, workers, args.address)
+    if args.backend == "ray":
+        backend.connect()  # Ray installed and the address answering (within seconds), before anything is written
+    return backend
 
 
 def _task_source_cases(args: argparse.Namespace, seed: int) -> list[MapCase]:
@@ -209,9 +212,10 @@ def run_env_kwargs(texts: list[str], footprint: str, command: str = "evaluate") 
     return {"footprint": parse_footprint(footprint), **typed}
 
 
-def _check_env(case: MapCase, env_kwargs: dict[str, Any], drivers: dict[str, Any]) -> None:
-    """Build and reset one env per distinct set of env arguments on the first map case (a driver's own arguments
-    override the sweep's), so cross-argument rules and a footprint that does not fit at the start fail up front."""
+def _check_env(cases: list[MapCase], env_kwargs: dict[str, Any], drivers: dict[str, Any]) -> None:
+    """Build and reset one env per distinct set of env arguments on every map case (a driver's own arguments
+    override the sweep's), so cross-argument rules, moving obstacles a map has no room for and a footprint that
+    does not fit at a start fail up front (about 10-20 ms a 20x20 map), not in the runs."""
     sets = [("the env arguments", dict(env_kwargs))]
     for text, driver in drivers.items():
         extra = dict(getattr(driver, "env_kwargs", None) or {})
@@ -222,14 +226,15 @@ def _check_env(case: MapCase, env_kwargs: dict[str, Any], drivers: dict[str, Any
         if kw in seen:
             continue
         seen.append(kw)
-        try:
-            env = AGVGridEnv(map=case.grid, start=case.start, goal=case.goal, planner=None, **kw)
+        for case in cases:
             try:
-                env.reset(seed=0)
-            finally:
-                env.close()
-        except ValueError as exc:
-            raise ValueError(f"{what} (--footprint, --env) on map {case.map_id}: {exc}") from None
+                env = AGVGridEnv(map=case.grid, start=case.start, goal=case.goal, planner=None, **kw)
+                try:
+                    env.reset(seed=0)
+                finally:
+                    env.close()
+            except ValueError as exc:
+                raise ValueError(f"{what} (--footprint, --env) on map {case.map_id}: {exc}") from None
 
 
 def _check_planner_limits(parsed: list[EvalSpec], cases: list[MapCase]) -> None:
@@ -246,8 +251,26 @@ def _check_planner_limits(parsed: list[EvalSpec], cases: list[MapCase]) -> None:
                 raise ValueError(f"bad spec {es.text!r} on map {big.map_id}: {exc}") from None
 
 
+def probe_folder(path: Path, what: str) -> None:
+    """Create and remove a file in the nearest existing folder of ``path``: ``os.access`` says yes to root even where
+    nothing can be written (``/proc``, a read-only mount), so the place is tried for real before any folder is made
+    or any run starts (ValueError naming ``what``)."""
+    folder = path.absolute().parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    probe = folder / f".{path.name}.{os.getpid()}.probe"
+    try:
+        probe.touch()
+        probe.unlink()
+    except OSError as exc:
+        raise ValueError(f"{what} {path}: cannot write in {folder}: {exc.strerror or exc}") from None
+
+
 def _output_paths(out_text: str, summary_text: str | None) -> tuple[Path, Path | None]:
     """``--out`` and ``--summary`` checked before any run (folders made only here, after every other check)."""
+    probe_folder(Path(out_text), "--out")
+    if summary_text is not None:
+        probe_folder(Path(summary_text), "--summary")
     out = output_file(out_text, "--out", create_parent=True)
     output_file(manifest_path(out), "the manifest of --out")
     output_file(lock_path(out), "the lock file of --out")
@@ -264,12 +287,24 @@ def _output_paths(out_text: str, summary_text: str | None) -> tuple[Path, Path |
     return out, summary
 
 
+def _seed_ranges(seeds: list[int]) -> str:
+    """``[0, 1, 2, 5]`` -> ``"0-2, 5"`` (``"none"`` when empty)."""
+    out: list[str] = []
+    for s in sorted(seeds):
+        if out and s == int(out[-1].split("-")[-1]) + 1:
+            out[-1] = f"{out[-1].split('-')[0]}-{s}"
+        else:
+            out.append(str(s))
+    return ", ".join(out) or "none"
+
+
 def run(args: argparse.Namespace) -> int:
     """Check every input, build the map cases, run the sweep (resuming), print the summary; 1 if any run raised."""
     register_driver_kinds()
     _import_modules(args.imports)
     specs = split_specs(args.planners)
-    parsed = check_specs(specs)  # names and typed values, naming the bad spec
+    body = parse_footprint(args.footprint)
+    parsed = check_specs(specs, body)  # names and typed values, naming the bad spec; footprint=body is --footprint
     seeds_per_map = check_int("--seeds-per-map", args.seeds_per_map, 1, 1_000_000)
     seed = check_int("--seed", args.seed, 0)
     stuck_time = check_real("--stuck-time", args.stuck_time, 0.0, low_open=True)
@@ -302,8 +337,12 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"map id {dup[0]!r} is given twice (two map files with the same name?); rename one")
     _check_planner_limits(parsed, cases)
     drivers = load_drivers(parsed)  # ppo:/missing.zip and friends: loaded once, here
-    _check_env(cases[0], env_kwargs, drivers)
+    _check_env(cases, env_kwargs, drivers)
     out, summary = _output_paths(args.out, args.summary)
+    for es in parsed:  # planned for one size, driven at another: say so (footprint=body plans for the driven one)
+        mismatch = footprint_mismatch(es, body)
+        if mismatch:
+            print(f"agv-aco evaluate: warning: {mismatch}", file=sys.stderr)
 
     seeds = list(range(seed, seed + seeds_per_map))
     t0 = time.perf_counter()
@@ -322,11 +361,15 @@ def run(args: argparse.Namespace) -> int:
             "Values: mean or rate [95% CI]; collision and clearance figures over driven runs; (ok) = successful runs.")
     print(head)
     print(md)
+    status = (read_manifest(manifest_path(out)) or {}).get(STATUS, {})
     if summary is not None:
         plain = [{k: (v.__dict__ if hasattr(v, "low") else v) for k, v in r.items()} for r in rows]
-        write_text_atomic(summary.with_suffix(".json"), json.dumps({"wall_time_s": wall, "rows": plain}, indent=1,
-                                                               default=str) + "\n")
-        write_text_atomic(summary, head + "\n\n" + md + "\n")
+        write_text_atomic(summary.with_suffix(".json"), json.dumps({"wall_time_s": wall, "status": status,
+                                                                    "rows": plain}, indent=1, default=str) + "\n")
+        state = "complete" if status.get("complete") else "NOT complete (rerun to finish it)"
+        write_text_atomic(summary, f"{head}\nSweep {state}: {status.get('runs')} rows in {out}, seeds with every "
+                                   f"map and planner: {_seed_ranges(status.get('seeds') or [])}.\n\n{md}\n")
+        write_status(manifest_path(out), summary=str(summary.resolve()))  # removed by the next sweep of this CSV
     for e in res.errors:
         print(f"error: {e}")
     return 1 if res.errors else 0

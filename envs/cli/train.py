@@ -87,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
     if cfg.algo == "ppo" and "batch_size" not in kw and (cfg.n_steps * cfg.n_envs) % cfg.batch_size:
         cfg.batch_size = math.gcd(cfg.n_steps * cfg.n_envs, cfg.batch_size)
     cfg.validate()  # every range (batch_size dividing n_steps * n_envs among them) before any training
+    cfg.check_scene()  # --env on the training and evaluation maps' sizes, not on the 20x20 default
     check_model_out(args.out, args.overwrite)  # last of the checks: it may make --out's folder
     missing = [m for m in ("stable_baselines3", "torch") if importlib.util.find_spec(m) is None]
     if missing:

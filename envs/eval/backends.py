@@ -19,10 +19,18 @@ yielded are in the CSV.
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import importlib
 import logging
 import multiprocessing as mp
 import os
+import select
+import signal
+import socket
+import sys
+import threading
+import time
 import traceback
 import uuid
 from collections.abc import Iterator, Sequence
@@ -47,10 +55,74 @@ SMALL_SWEEP = 12
 #: the module the forkserver imports before forking any worker (heavy imports and the default kernels)
 PRELOAD = ["envs.eval.warm"]
 BACKENDS = ("local", "ray")
+#: seconds to wait for a Ray cluster's address to answer before a sweep starts
+CONNECT_TIMEOUT_S = 10.0
 
 _CASES: dict[str, MapCase] = {}
 _OPTS: dict[str, Any] = {}
 _SWEEP_TOKEN: list[str] = [""]
+
+
+#: set in the environment of a sweep's forkserver: the pid of the process that started it (see :func:`guard_forkserver`)
+PARENT_ENV = "AGV_ACO_SWEEP_PARENT"
+_PR_SET_PDEATHSIG = 1
+
+
+def _death_signal() -> None:
+    """Linux: SIGKILL this process when its parent (the forkserver, or the sweep under ``spawn``) ends (prctl)."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    except (OSError, AttributeError):  # no libc prctl: the watcher thread of die_with still ends the worker
+        pass
+
+
+def guard_forkserver() -> None:
+    """In a sweep's forkserver (its parent's pid in :data:`PARENT_ENV`): die with that parent, even under kill -9.
+
+    Python's forkserver outlives a killed parent as long as a worker holds its pipe; SIGKILL on parent death
+    (and an exit when the parent is already gone) ends it, and its workers follow (:func:`die_with`).
+    """
+    expected = os.environ.get(PARENT_ENV)
+    if expected is None or not expected.isdigit():
+        return
+    _death_signal()
+    if os.getppid() != int(expected):  # the parent died before the signal was armed
+        os._exit(1)
+
+
+def die_with(parent: int) -> None:
+    """Make this pool worker exit when the sweep process ``parent`` ends, however it ends (SIGTERM, kill -9, Ctrl-C).
+
+    Two guards: the parent-death signal (the worker's parent is the forkserver, which dies with the sweep), and a
+    daemon thread that waits on a pidfd of ``parent`` (polls it where pidfds are missing) and exits the process.
+    Ctrl-C is left to the sweep (the worker ignores SIGINT), which shuts the pool down itself.
+    """
+    _death_signal()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        fd: int | None = os.pidfd_open(parent)
+    except ProcessLookupError:
+        os._exit(1)
+    except (AttributeError, OSError):
+        fd = None
+
+    def watch() -> None:
+        if fd is not None:
+            select.select([fd], [], [])
+        else:
+            while True:
+                time.sleep(0.5)
+                try:
+                    os.kill(parent, 0)
+                except ProcessLookupError:
+                    break
+                except PermissionError:
+                    continue
+        os._exit(1)
+
+    threading.Thread(target=watch, name="agv-aco-parent-watch", daemon=True).start()
 
 
 def default_workers() -> int:
@@ -88,6 +160,12 @@ def init_worker(cases: Sequence[MapCase], opts: dict[str, Any], kinds: dict, mod
     _OPTS.clear()
     _OPTS.update(opts)
     warm_up(warm)
+
+
+def init_pool_worker(parent: int, *args: Any) -> None:
+    """A pool worker's initializer: tie its life to the sweep process ``parent`` (:func:`die_with`), then set it up."""
+    die_with(parent)
+    init_worker(*args)
 
 
 def run_one(map_id: str, spec: str, seed: int) -> Outcome:
@@ -148,25 +226,44 @@ class LocalBackend:
         ctx = mp.get_context(method)
         if method == "forkserver":
             ctx.set_forkserver_preload(PRELOAD)  # takes effect when the server starts (once per process)
+            os.environ[PARENT_ENV] = str(os.getpid())  # read by guard_forkserver in the server the pool starts
         size = self.chunk_size(len(todo))
         chunks = [list(todo[i: i + size]) for i in range(0, len(todo), size)]
-        with ProcessPoolExecutor(max_workers=int(self.workers), mp_context=ctx, initializer=init_worker,
-                                 initargs=(job.cases, job.opts, job.kinds, job.modules, job.warm)) as ex:
-            pending: set = set()
-            try:
-                for chunk in chunks:  # a bounded queue, so an interrupt loses little queued work
-                    pending.add(ex.submit(run_chunk, chunk))
-                    if len(pending) >= 2 * int(self.workers):
-                        finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                        for f in finished:
-                            yield from f.result()
-                while pending:
+        ex = ProcessPoolExecutor(max_workers=int(self.workers), mp_context=ctx, initializer=init_pool_worker,
+                                 initargs=(os.getpid(), job.cases, job.opts, job.kinds, job.modules, job.warm))
+        pending: set = set()
+        finished_all = False
+        try:
+            for chunk in chunks:  # a bounded queue, so an interrupt loses little queued work
+                pending.add(ex.submit(run_chunk, chunk))
+                if len(pending) >= 2 * int(self.workers):
                     finished, pending = wait(pending, return_when=FIRST_COMPLETED)
                     for f in finished:
                         yield from f.result()
-            finally:
-                for f in pending:
-                    f.cancel()
+            while pending:
+                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for f in finished:
+                    yield from f.result()
+            finished_all = True
+        finally:
+            if finished_all:
+                ex.shutdown(wait=True)
+            else:
+                _abandon(ex, pending)
+
+
+def _abandon(ex: ProcessPoolExecutor, pending: set) -> None:
+    """An interrupted pool (Ctrl-C, a closed iterator, an error): cancel its queue and kill its workers now.
+
+    Waiting for the running chunks (``shutdown(wait=True)``) can hang when the interrupt came while the pool
+    was starting its workers; the rows of a killed chunk were never written, so a rerun does them.
+    """
+    for f in pending:
+        f.cancel()
+    for proc in list((getattr(ex, "_processes", None) or {}).values()):
+        with contextlib.suppress(Exception):
+            proc.kill()
+    ex.shutdown(wait=False, cancel_futures=True)
 
 
 def _ray_run(token: str, job_box: list, key: Key) -> Outcome:
@@ -193,11 +290,26 @@ class RayBackend:
         where = f"on the Ray cluster at {self.address}" if self.address else "on a local Ray"
         return f"{where} ({self.workers} CPU(s) asked)" if not self.address else where
 
-    def run(self, job: SweepJob, todo: Sequence[Key]) -> Iterator[Outcome]:
+    def connect(self, timeout: float = CONNECT_TIMEOUT_S) -> None:
+        """Check, before a sweep writes anything, that Ray imports and that ``address`` (HOST:PORT, ``ray://HOST:PORT``)
+        answers a TCP connect within ``timeout`` seconds: an unreachable cluster is a ValueError naming it, not a hang."""
         try:
-            import ray
+            import ray  # noqa: F401
         except ImportError:
             raise ValueError("--backend ray: Ray is not installed; pip install -e '.[ray]' (or pip install ray)") from None
+        if not self.address or self.address.strip() == "auto":
+            return
+        host, port = ray_host_port(self.address)
+        try:
+            socket.create_connection((host, port), timeout=timeout).close()
+        except OSError as exc:
+            raise ValueError(f"--address {self.address}: no Ray cluster answers there within {timeout:g} s "
+                             f"({exc.strerror or exc}); start one with `ray start --head` or give its address") from None
+
+    def run(self, job: SweepJob, todo: Sequence[Key]) -> Iterator[Outcome]:
+        self.connect()
+        import ray
+
         started = False
         if not ray.is_initialized():
             kw: dict[str, Any] = {"address": self.address} if self.address else {"num_cpus": int(self.workers),
@@ -231,6 +343,16 @@ class RayBackend:
         finally:
             if started:
                 ray.shutdown()
+
+
+def ray_host_port(address: str) -> tuple[str, int]:
+    """``HOST:PORT`` or ``ray://HOST:PORT`` -> (host, port); anything else is a ValueError naming the address."""
+    text = str(address).strip()
+    bare = text[len("ray://"):] if text.startswith("ray://") else text
+    host, sep, port = bare.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise ValueError(f"--address {address}: expected HOST:PORT (port 1..65535), ray://HOST:PORT or 'auto'")
+    return host.strip("[]"), int(port)
 
 
 def make_backend(name: str = "local", workers: int = 1, address: str | None = None) -> LocalBackend | RayBackend:

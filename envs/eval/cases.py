@@ -87,7 +87,10 @@ def task_case(grid: GridMap, stem: str, task: str = "corners", seed: int = 0, st
         map_id = f"{stem}-{s[0]}.{s[1]}-{e[0]}.{e[1]}"
     label = "given" if start or goal else task
     src = {**(source or {}), "task": label}
-    return MapCase(map_id, grid, grid.check_cell(s, "start"), grid.check_cell(e, "goal"), src, label)
+    s, e = grid.check_cell(s, "start"), grid.check_cell(e, "goal")
+    if s == e:  # a run that starts on its goal is a "success" that measures nothing
+        raise ValueError(f"map {stem}: start {s} and goal {e} are the same cell; give a task whose start is not its goal")
+    return MapCase(map_id, grid, s, e, src, label)
 
 
 def task_cases(grid: GridMap, stem: str, n: int, seed: int = 0, source: dict[str, Any] | None = None) -> list[MapCase]:
@@ -107,10 +110,14 @@ def file_cases(paths: Iterable[str | os.PathLike], task: str = "corners", seed: 
     out: list[MapCase] = []
     for p in paths:
         src = {"file": str(p), "file_sha256": sha256_file(p)}
-        if tasks is not None:
-            out += task_cases(load_map(p), Path(p).stem, tasks, seed, src)
-        else:
-            out.append(task_case(load_map(p), Path(p).stem, task, seed, start, goal, src))
+        grid = load_map(p)
+        try:
+            if tasks is not None:
+                out += task_cases(grid, Path(p).stem, tasks, seed, src)
+            else:
+                out.append(task_case(grid, Path(p).stem, task, seed, start, goal, src))
+        except ValueError as exc:  # a task the map cannot give (one free cell, start on goal, a blocked --start)
+            raise ValueError(f"{p}: {exc}") from None
     return out
 
 

@@ -31,6 +31,9 @@ if TYPE_CHECKING:
 
 FORMAT = 1
 TOOL = "agv-aco evaluate"
+#: the manifest key of the sweep's progress: ``complete`` (every run of the last sweep is in the CSV), ``seeds`` (the
+#: seeds with a row for every map and spec of the manifest), ``runs`` (rows), ``errors``, and ``summary`` (its path)
+STATUS = "status"
 #: env arguments a rollout sets itself for every run (the map, the task, the path)
 RUN_OWNED_ENV = ("map", "start", "goal", "waypoints", "planner", "planner_options")
 #: map-entry keys that say where a map came from, not what it is (a moved file is the same map)
@@ -91,7 +94,7 @@ def _model_files(arg: str) -> dict[str, str]:
     return {str(f): sha256_file(f) for f in (p, p.with_suffix(".json")) if arg and f.is_file()}
 
 
-def spec_entry(es: EvalSpec, driver: Driver | None = None) -> dict[str, Any]:
+def spec_entry(es: EvalSpec, driver: Driver | None = None, body: Any = None) -> dict[str, Any]:
     """What a spec means: a planner's full resolved config, or a driver's text, model hashes, env arguments and planner."""
     if es.kind == "planner":
         config = planner_info(es.name).configure(es.options)
@@ -106,7 +109,7 @@ def spec_entry(es: EvalSpec, driver: Driver | None = None) -> dict[str, Any]:
         if driver.needs_plan:
             text = getattr(driver, "planner", "astar") or "astar"
             try:
-                entry["planner"] = {"spec": text, **spec_entry(parse_eval_spec(text))}
+                entry["planner"] = {"spec": text, **spec_entry(parse_eval_spec(text, body))}
             except ValueError as exc:
                 raise ValueError(f"bad spec {es.text!r}: its planner: {exc}") from None
     return jsonable(entry)
@@ -128,14 +131,15 @@ def build_manifest(cases: Sequence[MapCase], parsed: Sequence[EvalSpec], drivers
     fp = [float(v) for v in kw.get("footprint", default_config()["footprint"])]
     settings = {"env": env_settings(kw), "footprint": fp, "stuck_time_s": float(stuck_time_s)}
     head = {"version": agv_aco.__version__, "columns": list(COLUMNS), "settings": settings}
-    specs = {es.text: spec_entry(es, (drivers or {}).get(es.text)) for es in parsed}
+    specs = {es.text: spec_entry(es, (drivers or {}).get(es.text), kw.get("footprint")) for es in parsed}
     maps = {c.map_id: map_entry(c) for c in cases}
     return _sealed({"tool": TOOL, "format": FORMAT, **head, "specs": specs, "maps": maps})
 
 
 def _sealed(m: dict[str, Any]) -> dict[str, Any]:
-    """The manifest with its hashes: of the shared settings (with version and columns) and of everything."""
-    body = {k: v for k, v in m.items() if not k.endswith("sha256")}
+    """The manifest with its hashes: of the shared settings (with version and columns) and of everything but the
+    sweep's :data:`STATUS` (which changes as it runs, while what the rows mean does not)."""
+    body = {k: v for k, v in m.items() if not k.endswith("sha256") and k != STATUS}
     body["settings_sha256"] = sha256_json({k: body[k] for k in ("version", "columns", "settings")})
     body["sha256"] = sha256_json({k: v for k, v in body.items() if k != "settings_sha256"})
     return body
@@ -209,3 +213,22 @@ def read_manifest(path: str | os.PathLike) -> dict[str, Any] | None:
 def write_manifest(path: str | os.PathLike, manifest: Mapping[str, Any]) -> None:
     """Write the manifest atomically (a temporary file renamed over it), so a killed sweep leaves the old or the new."""
     write_text_atomic(path, json.dumps(manifest, indent=1, sort_keys=True) + "\n")
+
+
+def covered_seeds(manifest: Mapping[str, Any], keys: set[tuple[str, str, int]]) -> list[int]:
+    """The seeds for which every (map, spec) of ``manifest`` has a run among ``keys`` (map_id, spec, seed)."""
+    need = {(m, sp) for m in manifest.get("maps", {}) for sp in manifest.get("specs", {})}
+    by_seed: dict[int, set] = {}
+    for m, sp, seed in keys:
+        by_seed.setdefault(int(seed), set()).add((m, sp))
+    return sorted(s for s, have in by_seed.items() if need and need <= have)
+
+
+def write_status(path: str | os.PathLike, **status: Any) -> dict[str, Any]:
+    """Set the manifest's :data:`STATUS` fields (the others kept), atomically; the manifest as written."""
+    m = read_manifest(path)
+    if m is None:
+        raise ValueError(f"manifest {path} is missing; it is written when a sweep opens its CSV")
+    m[STATUS] = jsonable({**(m.get(STATUS) or {}), **status})
+    write_manifest(path, m)
+    return m

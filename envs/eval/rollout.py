@@ -30,7 +30,7 @@ from agv_aco.planners import plan, planner_info
 from envs.env import AGVGridEnv
 from envs.episode import run_episode
 from envs.eval.drivers import Driver, driver_factory
-from envs.eval.specs import EvalSpec, parse_eval_spec
+from envs.eval.specs import EvalSpec, body_size, parse_eval_spec
 from envs.local import LocalDriver
 from envs.tracking import TURN_TOLERANCE, PurePursuit
 
@@ -169,10 +169,10 @@ def rollout(grid: GridMap, start: Cell, goal: Cell, spec: str | EvalSpec, seed: 
     the spec then only names the run.
     """
     t_wall = time.perf_counter()
-    es = spec if isinstance(spec, EvalSpec) else parse_eval_spec(spec)
+    kw = dict(env_kwargs or {})
+    es = spec if isinstance(spec, EvalSpec) else parse_eval_spec(spec, kw.get("footprint"))  # footprint=body: this body
     start, goal = grid.check_cell(start, "start"), grid.check_cell(goal, "goal")
     rec = RolloutRecord(map_id=map_id, planner=es.text, seed=int(seed), start=_fmt_cell(start), goal=_fmt_cell(goal))
-    kw = dict(env_kwargs or {})
     if driver is None and es.kind == "driver":
         factory = driver_factory(es.name)
         if factory is None:
@@ -180,11 +180,11 @@ def rollout(grid: GridMap, start: Cell, goal: Cell, spec: str | EvalSpec, seed: 
         driver = factory(es.arg, dict(es.options))
     if driver is not None:
         kw.update(getattr(driver, "env_kwargs", None) or {})
-        plan_spec = parse_eval_spec(getattr(driver, "planner", "astar") or "astar") if driver.needs_plan else None
+        plan_spec = (parse_eval_spec(getattr(driver, "planner", "astar") or "astar", kw.get("footprint"))
+                     if driver.needs_plan else None)
     else:
         plan_spec = es
-    fp = kw.get("footprint", (0.6, 0.4))
-    rec.footprint_length, rec.footprint_width = float(fp[0]), float(fp[1])
+    rec.footprint_length, rec.footprint_width = body_size(kw.get("footprint"))
 
     path: list[Cell] | None = None
     turn_in_place = False

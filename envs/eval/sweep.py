@@ -32,13 +32,16 @@ from envs.eval.backends import LocalBackend, RayBackend, SweepJob
 from envs.eval.cases import MapCase
 from envs.eval.drivers import Driver, driver_kinds
 from envs.eval.manifest import (
+    STATUS,
     build_manifest,
+    covered_seeds,
     load_drivers,
     manifest_differences,
     manifest_path,
     merge_manifests,
     read_manifest,
     write_manifest,
+    write_status,
 )
 from envs.eval.rollout import RolloutRecord, record_from_row
 from envs.eval.specs import EvalSpec, check_specs
@@ -112,7 +115,7 @@ def run_sweep(cases: Sequence[MapCase], specs: Sequence[str], seeds: Sequence[in
     manifest). ``backend`` runs them (default: ``LocalBackend(workers)``; :mod:`envs.eval.backends`).
     Holds the lock on ``out`` throughout; see the module docstring for the file rules.
     """
-    parsed = check_specs(list(specs))
+    parsed = check_specs(list(specs), (env_kwargs or {}).get("footprint"))  # footprint=body: the driven body
     stuck_time_s = check_real("stuck_time_s", stuck_time_s, 0.0, low_open=True)
     ids = [c.map_id for c in cases]
     dup = sorted(i for i, n in Counter(ids).items() if n > 1)
@@ -121,12 +124,41 @@ def run_sweep(cases: Sequence[MapCase], specs: Sequence[str], seeds: Sequence[in
     if drivers is None:
         drivers = load_drivers(parsed)
     manifest = build_manifest(cases, parsed, drivers, env_kwargs, stuck_time_s)
+    if isinstance(backend, RayBackend):
+        backend.connect()  # Ray missing or its address unreachable: refused before any file is written
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     with results_lock(out):
+        mpath = manifest_path(out)
+        try:
+            earlier = read_manifest(mpath) if mpath.is_file() else None
+        except ValueError:  # a damaged manifest: open_results says what is wrong with it
+            earlier = None
         existing = open_results(out, manifest, overwrite)
+        _remove_stale_summary(earlier or {})
+        keys = {record_key(r) for r in existing}
+        before = read_manifest(mpath) or {}
+        write_status(mpath, complete=False, seeds=covered_seeds(before, keys), runs=len(existing), errors=0,
+                     summary=None)  # until this sweep ends: a killed one stays marked incomplete
         backend = backend if backend is not None else LocalBackend(int(workers))
-        return _sweep(cases, parsed, seeds, out, existing, backend, env_kwargs, stuck_time_s, progress, limit, modules)
+        res = _sweep(cases, parsed, seeds, out, existing, backend, env_kwargs, stuck_time_s, progress, limit, modules)
+        keys = {record_key(r) for r in res.records}
+        wanted = {(c.map_id, p.text, int(s)) for c in cases for p in parsed for s in seeds}
+        write_status(mpath, complete=not res.errors and wanted <= keys, seeds=covered_seeds(before, keys),
+                     runs=len(res.records), errors=len(res.errors))
+        return res
+
+
+def _remove_stale_summary(manifest: dict[str, Any]) -> None:
+    """The summary (and its JSON) an earlier sweep wrote of this CSV describes fewer rows once this one runs: removed."""
+    text = (manifest.get(STATUS) or {}).get("summary")
+    if not text:
+        return
+    for p in (Path(text), Path(text).with_suffix(".json")):
+        if p.is_file():
+            p.unlink()
+            print(f"agv-aco evaluate: removed {p}: it summarised this CSV before this sweep (a new one is written "
+                  "when the sweep completes with --summary)", file=sys.stderr)
 
 
 def _sweep(cases: Sequence[MapCase], parsed: list[EvalSpec], seeds: Sequence[int], out: Path,

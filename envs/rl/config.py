@@ -125,6 +125,31 @@ class TrainConfig:
                              "observation mode and the episode settings come from the TrainConfig")
         EnvConfig.from_kwargs(self.env_overrides)  # names and values by the env's own rules
 
+    def check_scene(self) -> None:
+        """Build and reset the env on the maps this run uses (a training map of the smallest and the largest side of
+        ``map_sizes``, and a held-out evaluation map), so ``env_overrides`` a training map cannot hold (150 moving
+        obstacles on an 8x8 map, a 3 m footprint in a 1 m corner) fail before anything is written."""
+        from agv_aco.maps.generate import random_map
+        from envs.env import AGVGridEnv
+
+        lo, hi = (int(v) for v in self.map_sizes)
+        maps = [(f"a {n}x{n} training map (map_sizes {lo}..{hi})", random_map(n, n, self.density, seed=TRAIN_SEED_BASE),
+                 True) for n in sorted({lo, hi})]
+        if self.eval_freq:
+            n = int(self.eval_size)
+            maps.append((f"a {n}x{n} evaluation map (eval_size)", random_map(n, n, self.density, seed=VAL_SEED_BASE),
+                         False))
+        for what, grid, training in maps:
+            try:
+                env = AGVGridEnv(**{**self.env_kwargs(training), "map": grid})
+                try:
+                    env.reset(seed=self.seed)
+                finally:
+                    env.close()
+            except ValueError as exc:
+                given = ", ".join(sorted(self.env_overrides)) or "the defaults"
+                raise ValueError(f"the env arguments (--env {given}) on {what}: {exc}") from None
+
     def scene_kwargs(self) -> dict[str, Any]:
         """The scene settings of ``env_overrides`` the evaluation decides (:data:`SCENE_KEYS`), e.g. the moving obstacles."""
         return {k: v for k, v in self.env_overrides.items() if k in SCENE_KEYS}

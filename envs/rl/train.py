@@ -23,6 +23,7 @@ import csv
 import json
 import math
 import os
+import shutil
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -192,14 +193,25 @@ def build_model(cfg: TrainConfig, verbose: int = 0) -> Any:
                         monitor_kwargs={"info_keywords": ("is_success", "collisions")})
     if cfg.algo == "sac":
         ent: Any = cfg.sac_ent_coef if str(cfg.sac_ent_coef).startswith("auto") else float(cfg.sac_ent_coef)
-        return SAC("MlpPolicy", venv, learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size,
-                   learning_starts=cfg.learning_starts, batch_size=cfg.batch_size, tau=cfg.tau, gamma=cfg.gamma,
-                   train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps, ent_coef=ent,
-                   policy_kwargs={"net_arch": list(cfg.net_arch)}, seed=cfg.seed, device="cpu", verbose=verbose)
-    return PPO("MlpPolicy", venv, n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
-               learning_rate=cfg.learning_rate, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range,
-               ent_coef=cfg.ent_coef, policy_kwargs={"net_arch": list(cfg.net_arch), "log_std_init": cfg.log_std_init},
-               seed=cfg.seed, device="cpu", verbose=verbose)
+        model = SAC("MlpPolicy", venv, learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size,
+                    learning_starts=cfg.learning_starts, batch_size=cfg.batch_size, tau=cfg.tau, gamma=cfg.gamma,
+                    train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps, ent_coef=ent,
+                    policy_kwargs={"net_arch": list(cfg.net_arch)}, seed=cfg.seed, device="cpu", verbose=verbose)
+    else:
+        model = PPO("MlpPolicy", venv, n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
+                    learning_rate=cfg.learning_rate, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range,
+                    ent_coef=cfg.ent_coef, policy_kwargs={"net_arch": list(cfg.net_arch), "log_std_init": cfg.log_std_init},
+                    seed=cfg.seed, device="cpu", verbose=verbose)
+    model.set_logger(quiet_logger(verbose))
+    return model
+
+
+def quiet_logger(verbose: int = 0) -> Any:
+    """An SB3 logger with no folder: SB3's default makes an ``SB3-<date>`` folder in the system temp folder per
+    ``learn`` (left behind); this one prints its tables to stdout with ``verbose`` and writes no file."""
+    from stable_baselines3.common.logger import HumanOutputFormat, Logger
+
+    return Logger(folder=None, output_formats=[HumanOutputFormat(sys.stdout)] if verbose else [])
 
 
 def check_model_out(out: str | Path, overwrite: bool = True, what: str = "--out") -> Path:
@@ -227,19 +239,73 @@ def check_model_out(out: str | Path, overwrite: bool = True, what: str = "--out"
     return paths[0]
 
 
+def artefacts(out: str | Path) -> list[Path]:
+    """The files of one training at ``out``, in the order they are put in place (the model's JSON, last, marks it whole)."""
+    out = Path(out)
+    return [out, log_path(out), best_path(out), config_path(best_path(out)), config_path(out)]
+
+
+def _stage_of(out: Path) -> Path:
+    return out.parent / f".{out.name}.{os.getpid()}.partial"
+
+
+def _remove_dead_stages(out: Path) -> None:
+    """The staging folders a killed training of ``out`` left (its pid no longer running) are removed."""
+    for stage in out.parent.glob(f".{out.name}.*.partial"):
+        pid = stage.name[len(out.name) + 2: -len(".partial")]
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            shutil.rmtree(stage, ignore_errors=True)
+        except PermissionError:
+            pass
+
+
+def _commit(staged: Path, out: Path) -> None:
+    """Replace the old set of files at ``out`` by the staged new one: the old model JSON goes first (the old set is
+    then no longer loadable as a whole), the old files the new run does not make are removed, the new ones are
+    renamed in place and the new model JSON last, so a model with its JSON is always one run's complete set."""
+    new, old = artefacts(staged), artefacts(out)
+    config_path(out).unlink(missing_ok=True)
+    config_path(best_path(out)).unlink(missing_ok=True)
+    for src, dst in zip(new, old, strict=True):
+        if not src.exists():
+            dst.unlink(missing_ok=True)
+    for src, dst in zip(new, old, strict=True):
+        if src.exists():
+            os.replace(src, dst)
+
+
 def train(cfg: TrainConfig, out: str | Path, verbose: int = 0, overwrite: bool = True,
           progress: bool = False) -> dict[str, Any]:
     """Train per ``cfg``; save the model to ``out`` (.zip), its config/results JSON and learning-curve CSV, and
     (with evaluations) the best checkpoint ``OUT.best.zip`` with its JSON.
 
-    ``out`` is checked first (:func:`check_model_out`); ``overwrite=False`` refuses an existing model. A stale
-    best checkpoint of an earlier run at ``out`` is removed (with ``overwrite``) before training.
+    ``out`` is checked first (:func:`check_model_out`); ``overwrite=False`` refuses an existing model. The run
+    writes into a hidden staging folder beside ``out`` and replaces the old set (:func:`artefacts`) only when
+    complete (:func:`_commit`): an interrupted training leaves the old model, JSON, CSV and best checkpoint as
+    they were (a killed one's staging folder is removed by the next training of ``out``).
     """
     cfg.validate()
+    cfg.check_scene()
     out = check_model_out(out, overwrite)
+    _remove_dead_stages(out)
+    stage = _stage_of(out)
+    shutil.rmtree(stage, ignore_errors=True)
+    stage.mkdir()
+    try:
+        result = _train_into(cfg, stage / out.name, verbose, progress)
+        _commit(stage / out.name, out)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return result
+
+
+def _train_into(cfg: TrainConfig, out: Path, verbose: int, progress: bool) -> dict[str, Any]:
+    """Train and write the model, its JSON, CSV and best checkpoint at ``out`` (the staging path of :func:`train`)."""
     best = best_path(out) if cfg.eval_freq else None
-    for stale in (best_path(out), config_path(best_path(out))):
-        stale.unlink(missing_ok=True)
     model = build_model(cfg, verbose=verbose)
     scale = obs_scale(AGVGridEnv(**cfg.env_kwargs(training=False)))
 
@@ -248,7 +314,11 @@ def train(cfg: TrainConfig, out: str | Path, verbose: int = 0, overwrite: bool =
 
     cb = _callback(cfg, log_path(out), driver_of, progress, best)
     t0, c0 = time.perf_counter(), time.process_time()
-    model.learn(total_timesteps=cfg.timesteps, callback=cb, progress_bar=False)
+    try:
+        model.learn(total_timesteps=cfg.timesteps, callback=cb, progress_bar=False)
+    finally:
+        if not cb.fh.closed:  # an interrupted learn: the staged CSV is removed with its folder
+            cb.fh.close()
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     model.save(str(out))
     import stable_baselines3
