@@ -205,7 +205,11 @@ def _rule_accepts(rule, value) -> bool:
 
 
 def _cross_ok(config, name, value) -> bool:
-    """AcoConfig's rules between fields, for one changed field of ``config``."""
+    """The rules between fields, for one changed field of ``config``: the footprint group's (``margin`` and
+    ``turn_cost`` only with a footprint), then AcoConfig's."""
+    defaults = {"margin": 0.05, "turn_cost": 0.0}
+    if name in defaults and config.footprint is None and float(value) != defaults[name]:
+        return False
     if not hasattr(config, "tau_min"):
         return True
     tau_min = value if name == "tau_min" else config.tau_min

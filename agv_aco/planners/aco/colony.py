@@ -42,7 +42,7 @@ from agv_aco.core.moves import move_matrix, neighbour_table
 from agv_aco.planners.aco.config import BASIC, AcoConfig, state_space
 from agv_aco.planners.aco.heuristics import heuristic_matrix
 from agv_aco.planners.aco.iterations import ant_buffers
-from agv_aco.planners.aco.kernels import ColonyParams, ColonyTables, run_iteration
+from agv_aco.planners.aco.kernels import ColonyParams, ColonyTables, compiled_for, run_iteration
 from agv_aco.planners.aco.lattice import lattice_space
 from agv_aco.planners.aco.limits import cell_limits, lattice_limits
 from agv_aco.planners.aco.limits import check_resources as check_resources
@@ -101,9 +101,10 @@ class CellSpace(StateSpace):
         self.walks = ant_buffers(c.ants, grid.n_cells)
         self.ant_steps = 0
         self.best_ant = -1
+        self.kernel = compiled_for(run_iteration, tables, self.walks, params, 1.0, 1, 0)
 
     def iterate(self, it: int, alpha: float, best_length: float, hist: dict[str, np.ndarray]) -> Iteration:
-        arr, stuck, self.best_ant, b_len, sum_len, backs = run_iteration(self.tables, self.walks, self.params, alpha,
+        arr, stuck, self.best_ant, b_len, sum_len, backs = self.kernel(self.tables, self.walks, self.params, alpha,
                                                                         it + 1, it * self.c.ants)
         # forward steps kept + each backtrack's step and its undo
         self.ant_steps += int(self.walks.plen.sum()) - self.c.ants + 2 * backs

@@ -12,7 +12,8 @@ this iteration) and :class:`ColonyParams` (the run's scalars); the footprint lat
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -54,6 +55,22 @@ class ColonyParams(NamedTuple):
     tau_max: float
     backtrack: bool
     turn_cost: float
+
+
+def compiled_for(kernel: Any, *args: Any) -> Callable[..., Any]:
+    """The compiled entry point of a numba kernel for these arguments' types, compiling (or loading) it first.
+
+    Calling it skips the dispatcher's typing of every argument on each call, which for NamedTuples of arrays
+    costs tens of microseconds (measured 40-60 us a call against 30 us for the whole call of a 20x20
+    iteration): a run types its arguments once and then calls the kernel once per iteration. Without numba
+    (``NUMBA_DISABLE_JIT=1``) it is the plain function.
+    """
+    if not hasattr(kernel, "overloads"):
+        return kernel
+    sig = tuple(numba.typeof(a) for a in args)
+    if sig not in kernel.overloads:
+        kernel.compile(sig)
+    return kernel.overloads[sig].entry_point
 
 
 @numba.njit(cache=True)

@@ -27,7 +27,7 @@ from agv_aco.core.moves import move_matrix, neighbour_table
 from agv_aco.planners.aco.config import AcoConfig
 from agv_aco.planners.aco.heuristics import heuristic_matrix
 from agv_aco.planners.aco.iterations import ant_buffers
-from agv_aco.planners.aco.kernels import ColonyParams, ColonyTables, update_pheromone
+from agv_aco.planners.aco.kernels import ColonyParams, ColonyTables, compiled_for, update_pheromone
 from agv_aco.planners.aco.limits import HEADINGS, lattice_limits
 from agv_aco.planners.aco.pheromone import initial_pheromone
 from agv_aco.planners.aco.skeleton import Iteration, StateSpace, colony_params, run_colony
@@ -174,10 +174,11 @@ class LatticeSpace(StateSpace):
         self.grid, self.c, self.fp, self.tables, self.moves, self.params = grid, c, fp, tables, moves, params
         self.walks = ant_buffers(c.ants, HEADINGS * grid.n_cells + 1)
         self.best_ant = -1
+        self.kernel = compiled_for(run_iteration_states, tables, moves, self.walks, params, 1.0, 1, 0)
         self.no_path_note = f"; a safe path for the {fp.describe()} exists"
 
     def iterate(self, it: int, alpha: float, best_length: float, hist: dict[str, np.ndarray]) -> Iteration:
-        arr, stuck, self.best_ant, b_len, sum_len, backs = run_iteration_states(self.tables, self.moves, self.walks,
+        arr, stuck, self.best_ant, b_len, sum_len, backs = self.kernel(self.tables, self.moves, self.walks,
                                                                                self.params, alpha, it + 1, it * self.c.ants)
         return Iteration(arr, stuck, backs, b_len, sum_len)
 

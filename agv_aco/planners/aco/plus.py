@@ -58,6 +58,7 @@ from agv_aco.core.pruning import pruned_moves, simplicial_prune
 from agv_aco.planners.aco.colony import unreachable_reason
 from agv_aco.planners.aco.config import IMPROVED, AcoConfig
 from agv_aco.planners.aco.heuristics import GOAL_AWARE, heuristic_matrix, octile_to_goal
+from agv_aco.planners.aco.kernels import compiled_for
 from agv_aco.planners.aco.limits import plus_limits
 from agv_aco.planners.aco.local_search import improve_path
 from agv_aco.planners.aco.pheromone import initial_pheromone
@@ -181,6 +182,7 @@ class PlusSpace(StateSpace):
         self.it_walk: tuple[np.ndarray, np.ndarray, float, int] = (self.walk.best_path, self.walk.best_dirs, np.inf, 0)
         self.since = self.restarts = self.ant_steps = self.bounded_total = 0
         self.ls_gain = self.ls_time = 0.0
+        self.kernel = compiled_for(plus_ants, tables, self.walk, params, 1, 1.0, np.inf)
 
     def extra_history(self, iterations: int) -> dict[str, np.ndarray]:
         return {"ant_best": np.full(iterations, np.inf), "restarts": np.zeros(iterations, dtype=np.int64)}
@@ -188,7 +190,7 @@ class PlusSpace(StateSpace):
     def iterate(self, it: int, alpha: float, best_length: float, hist: dict[str, np.ndarray]) -> Iteration:
         c = self.c
         bound = c.bound * best_length if c.bound > 0 else np.inf
-        arr, stuck, b_len, b_m, sum_len, backs, steps, n_bounded = plus_ants(self.tables, self.walk, self.params, it + 1,
+        arr, stuck, b_len, b_m, sum_len, backs, steps, n_bounded = self.kernel(self.tables, self.walk, self.params, it + 1,
                                                                               alpha, bound)
         self.bounded_total += n_bounded
         self.ant_steps += steps
