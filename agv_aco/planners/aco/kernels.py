@@ -57,20 +57,39 @@ class ColonyParams(NamedTuple):
     turn_cost: float
 
 
+#: (kernel, argument layout) -> the kernel's compiled entry point (:func:`compiled_for`)
+_ENTRY_POINTS: dict[tuple, Callable[..., Any]] = {}
+
+
+def _layout(value: Any) -> Any:
+    """What decides numba's type of an argument, cheaply: an array's dtype, rank and flags, a tuple's class and items."""
+    if isinstance(value, np.ndarray):
+        f = value.flags
+        return value.dtype.str, value.ndim, f.c_contiguous, f.f_contiguous, f.writeable, f.aligned
+    if isinstance(value, tuple):
+        return type(value), tuple(_layout(v) for v in value)
+    return type(value)
+
+
 def compiled_for(kernel: Any, *args: Any) -> Callable[..., Any]:
     """The compiled entry point of a numba kernel for these arguments' types, compiling (or loading) it first.
 
     Calling it skips the dispatcher's typing of every argument on each call, which for NamedTuples of arrays
     costs tens of microseconds (measured 40-60 us a call against 30 us for the whole call of a 20x20
-    iteration): a run types its arguments once and then calls the kernel once per iteration. Without numba
+    iteration); the entry point is kept per kernel and argument layout, since numba's own typing of the
+    NamedTuples (about 1 ms) would cost a 20x20 run a tenth of its time. Without numba
     (``NUMBA_DISABLE_JIT=1``) it is the plain function.
     """
     if not hasattr(kernel, "overloads"):
         return kernel
-    sig = tuple(numba.typeof(a) for a in args)
-    if sig not in kernel.overloads:
-        kernel.compile(sig)
-    return kernel.overloads[sig].entry_point
+    key = (kernel, _layout(args))
+    entry = _ENTRY_POINTS.get(key)
+    if entry is None:
+        sig = tuple(numba.typeof(a) for a in args)
+        if sig not in kernel.overloads:
+            kernel.compile(sig)
+        entry = _ENTRY_POINTS[key] = kernel.overloads[sig].entry_point
+    return entry
 
 
 @numba.njit(cache=True)
