@@ -17,6 +17,7 @@ from typing import Any, NamedTuple
 
 import numba
 import numpy as np
+from numba._dispatcher import compute_fingerprint
 
 
 class ColonyTables(NamedTuple):
@@ -57,18 +58,8 @@ class ColonyParams(NamedTuple):
     turn_cost: float
 
 
-#: (kernel, argument layout) -> the kernel's compiled entry point (:func:`compiled_for`)
+#: (kernel, numba's fingerprint of the argument types) -> the kernel's compiled entry point (:func:`compiled_for`)
 _ENTRY_POINTS: dict[tuple, Callable[..., Any]] = {}
-
-
-def _layout(value: Any) -> Any:
-    """What decides numba's type of an argument, cheaply: an array's dtype, rank and flags, a tuple's class and items."""
-    if isinstance(value, np.ndarray):
-        f = value.flags
-        return value.dtype.str, value.ndim, f.c_contiguous, f.f_contiguous, f.writeable, f.aligned
-    if isinstance(value, tuple):
-        return type(value), tuple(_layout(v) for v in value)
-    return type(value)
 
 
 def compiled_for(kernel: Any, *args: Any) -> Callable[..., Any]:
@@ -76,13 +67,16 @@ def compiled_for(kernel: Any, *args: Any) -> Callable[..., Any]:
 
     Calling it skips the dispatcher's typing of every argument on each call, which for NamedTuples of arrays
     costs tens of microseconds (measured 40-60 us a call against 30 us for the whole call of a 20x20
-    iteration); the entry point is kept per kernel and argument layout, since numba's own typing of the
-    NamedTuples (about 1 ms) would cost a 20x20 run a tenth of its time. Without numba
-    (``NUMBA_DISABLE_JIT=1``) it is the plain function.
+    iteration). The entry point is kept per kernel and numba's fingerprint of the argument types (a few
+    microseconds), since typing the NamedTuples anew (about 1 ms) would cost a 20x20 run a tenth of its time.
+    Without numba (``NUMBA_DISABLE_JIT=1``), or for arguments numba cannot fingerprint, it is the kernel itself.
     """
     if not hasattr(kernel, "overloads"):
         return kernel
-    key = (kernel, _layout(args))
+    try:
+        key = (kernel, compute_fingerprint(args))
+    except (TypeError, ValueError, NotImplementedError):
+        return kernel
     entry = _ENTRY_POINTS.get(key)
     if entry is None:
         sig = tuple(numba.typeof(a) for a in args)
