@@ -12,10 +12,12 @@ this iteration) and :class:`ColonyParams` (the run's scalars); the footprint lat
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
+from numba._dispatcher import compute_fingerprint
 
 
 class ColonyTables(NamedTuple):
@@ -54,6 +56,34 @@ class ColonyParams(NamedTuple):
     tau_max: float
     backtrack: bool
     turn_cost: float
+
+
+#: (kernel, numba's fingerprint of the argument types) -> the kernel's compiled entry point (:func:`compiled_for`)
+_ENTRY_POINTS: dict[tuple, Callable[..., Any]] = {}
+
+
+def compiled_for(kernel: Any, *args: Any) -> Callable[..., Any]:
+    """The compiled entry point of a numba kernel for these arguments' types, compiling (or loading) it first.
+
+    Calling it skips the dispatcher's typing of every argument on each call, which for NamedTuples of arrays
+    costs tens of microseconds (measured 40-60 us a call against 30 us for the whole call of a 20x20
+    iteration). The entry point is kept per kernel and numba's fingerprint of the argument types (a few
+    microseconds), since typing the NamedTuples anew (about 1 ms) would cost a 20x20 run a tenth of its time.
+    Without numba (``NUMBA_DISABLE_JIT=1``), or for arguments numba cannot fingerprint, it is the kernel itself.
+    """
+    if not hasattr(kernel, "overloads"):
+        return kernel
+    try:
+        key = (kernel, compute_fingerprint(args))
+    except (TypeError, ValueError, NotImplementedError):
+        return kernel
+    entry = _ENTRY_POINTS.get(key)
+    if entry is None:
+        sig = tuple(numba.typeof(a) for a in args)
+        if sig not in kernel.overloads:
+            kernel.compile(sig)
+        entry = _ENTRY_POINTS[key] = kernel.overloads[sig].entry_point
+    return entry
 
 
 @numba.njit(cache=True)
