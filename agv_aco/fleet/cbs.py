@@ -20,6 +20,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+import numba
 import numpy as np
 
 from agv_aco.fleet.distances import goal_distances
@@ -61,50 +62,60 @@ def _at(path: np.ndarray, t: int) -> int:
     return int(path[t]) if t < len(path) else int(path[-1])
 
 
+@numba.njit(cache=True)
+def _conflicts(pos, width, moves8):
+    """Pairwise scan of (K, T) flat cells: (count, first as [kind, a, b, t, ua, va, ub, vb]); kind 0 vertex, 1 move."""
+    k, horizon = pos.shape
+    first = np.full(8, -1, dtype=np.int64)
+    count = 0
+    for t in range(horizon):
+        for a in range(k):
+            ua = pos[a, t]
+            for b in range(a + 1, k):
+                if pos[b, t] == ua:
+                    count += 1
+                    if first[0] < 0:
+                        first[:] = (0, a, b, t, ua, -1, -1, -1)
+        if t + 1 >= horizon:
+            continue
+        for a in range(k):
+            ua, va = pos[a, t], pos[a, t + 1]
+            if ua == va:
+                continue
+            for b in range(a + 1, k):
+                ub, vb = pos[b, t], pos[b, t + 1]
+                if ub == vb:
+                    continue
+                hit = ub == va and vb == ua  # swap
+                if not hit and moves8:
+                    r0, c0, r1, c1 = ua // width, ua % width, va // width, va % width
+                    if r0 != r1 and c0 != c1:
+                        x, y = r0 * width + c1, r1 * width + c0
+                        hit = (ub == x and vb == y) or (ub == y and vb == x)
+                if hit:
+                    count += 1
+                    if first[0] < 0:
+                        first[:] = (1, a, b, t, ua, va, ub, vb)
+    return count, first
+
+
 def find_conflicts(paths: list[np.ndarray], width: int, moves8: bool) -> tuple[int, tuple | None]:
     """(number of conflicting pairs-steps, the earliest conflict) of flat-cell paths (agents rest at their last cell).
 
-    A conflict is ``("vertex", a, b, t, v)``, ``("move", a, b, t, (ua, va), (ub, vb))`` (a swap or a crossing
-    of diagonals, leaving at t)."""
-    k = len(paths)
+    A conflict is ``("vertex", a, b, t, v)`` or ``("move", a, b, t, (ua, va), (ub, vb))`` (a swap or a crossing
+    of diagonals, leaving at t); at one time step vertex conflicts come before moves."""
     horizon = max(len(p) for p in paths)
-    pos = np.empty((k, horizon), dtype=np.int64)
+    pos = np.empty((len(paths), horizon), dtype=np.int64)
     for i, p in enumerate(paths):
         pos[i, : len(p)] = p
         pos[i, len(p):] = p[-1]
-    count, first = 0, None
-    for t in range(horizon):
-        col = pos[:, t]
-        vals, inv, counts = np.unique(col, return_inverse=True, return_counts=True)
-        for j in np.flatnonzero(counts > 1):
-            ids = np.flatnonzero(inv == j)
-            count += len(ids) - 1
-            if first is None:
-                first = ("vertex", int(ids[0]), int(ids[1]), t, int(vals[j]))
-        if t + 1 >= horizon:
-            continue
-        nxt = pos[:, t + 1]
-        where = {int(c): i for i, c in enumerate(col)}
-        for a in range(k):
-            ua, va = int(col[a]), int(nxt[a])
-            if ua == va:
-                continue
-            b = where.get(va)
-            if b is not None and b != a and int(nxt[b]) == ua and a < b:  # swap
-                count += 1
-                if first is None or first[3] > t:
-                    first = ("move", a, b, t, (ua, va), (va, ua))
-            if moves8:
-                r0, c0, r1, c1 = ua // width, ua % width, va // width, va % width
-                if r0 != r1 and c0 != c1:
-                    x, y = r0 * width + c1, r1 * width + c0  # the other diagonal: x -> y or y -> x
-                    for s, e in ((x, y), (y, x)):
-                        b = where.get(s)
-                        if b is not None and b != a and int(nxt[b]) == e and a < b:
-                            count += 1
-                            if first is None or first[3] > t:
-                                first = ("move", a, b, t, (ua, va), (s, e))
-    return count, first
+    count, f = _conflicts(pos, width, moves8)
+    if f[0] < 0:
+        return int(count), None
+    kind, a, b, t, ua, va, ub, vb = (int(x) for x in f)
+    if kind == 0:
+        return int(count), ("vertex", a, b, t, ua)
+    return int(count), ("move", a, b, t, (ua, va), (ub, vb))
 
 
 class _LowLevel:
