@@ -12,8 +12,8 @@ agv_aco.fleet.check_solution, and a conflicting one counts as a failure):
 * ``warehouse``: ``--warehouse-agents`` agents (1000) on a generated 63x161 warehouse with 1-cell aisles
   (``shelf_length=5,shelf_rows=31,shelf_cols=26``), starts and goals beside shelves; the same solvers.
 * ``quality``: ``--quality-agents`` (200) of the random/room/maze scen files within the whole ``--time-limit``: lacam
-  (LaCAM* then LNS) against pymapf ``lacam`` with ``anytime=True`` and pymapf ``lns`` (initial lacam); the figure is
-  sum of loss over its lower bound (target <= 1.3).
+  (LaCAM* then LNS) and its first solution (``anytime=False``) against pymapf ``lacam`` (first solution), ``lacam``
+  with ``anytime=True`` and ``lns`` (initial lacam); the figure is sum of loss over its lower bound (target <= 1.3).
 
 The peer is optional: ``pip install pymapf==0.9.0`` (not a project dependency). Without it the peer rows say
 "pymapf not installed". Each peer run is a child process killed at 3x the budget (pymapf is pure Python). numba
@@ -159,7 +159,8 @@ def instances(bench: Path, quality_agents: int, warehouse_agents: int) -> list[t
 def solvers_for(section: str) -> tuple[list[tuple[str, dict]], list[tuple[str, dict]]]:
     """(ours, peer) solver specs of a section."""
     if section == "quality":
-        return [("lacam", {})], [("lacam", {"anytime": True}), ("lns", {"initial": "lacam"})]
+        return [("lacam", {}), ("lacam", {"anytime": False})], \
+            [("lacam", {}), ("lacam", {"anytime": True}), ("lns", {"initial": "lacam"})]
     return [("lacam", {"anytime": False}), ("pibt", {})], [("lacam", {})]
 
 

@@ -198,6 +198,7 @@ def _refine(instance: FleetInstance, config: LacamConfig, configs: np.ndarray, d
     size = min(config.lns_size, k)
     backup = np.empty((size, horizon), dtype=np.int32)
     counters = np.zeros(3, dtype=np.int64)
+    weights = np.ones(3)  # random, agent-based, map-based neighbourhoods
     chunk, start_loss = 4, _loss(paths, goals)
     t0 = time.perf_counter()
     while (counters[0] < iterations) if iterations is not None else (time.perf_counter() < deadline):
@@ -205,7 +206,7 @@ def _refine(instance: FleetInstance, config: LacamConfig, configs: np.ndarray, d
         if iterations is not None:
             chunk = min(chunk, iterations - int(counters[0]))
         lns_refine(chunk, size, paths, arrival, occ, dist, nb, starts, goals, instance.grid.width, instance.moves == 8,
-                   rng, stamp, parent, gbest, gen, backup, counters, 50 * states)
+                   rng, stamp, parent, gbest, gen, backup, counters, 50 * states, weights)
         if time.perf_counter() - t_chunk < CHUNK_SECONDS and chunk < 1 << 16:
             chunk *= 2
     loss = _loss(paths, goals)

@@ -166,19 +166,52 @@ def space_time_astar(i: int, start: int, goal: int, dist_i: np.ndarray, nb: np.n
 def lns_refine(n_iters: int, size: int, paths: np.ndarray, arrival: np.ndarray, occ: np.ndarray, dist: np.ndarray,
                nb: np.ndarray, starts: np.ndarray, goals: np.ndarray, width: int, moves8: bool, rng: np.ndarray,
                stamp: np.ndarray, parent: np.ndarray, gbest: np.ndarray, gen_box: np.ndarray, backup: np.ndarray,
-               counters: np.ndarray, max_expansions: int) -> None:
+               counters: np.ndarray, max_expansions: int, weights: np.ndarray) -> None:
     """``n_iters`` LNS iterations on neighbourhoods of ``size`` agents; ``arrival`` holds each agent's loss here;
-    counters: [iterations, accepted, improved]."""
+    counters: [iterations, accepted, improved]; ``weights`` (3,) of the neighbourhood kinds, adapted to the
+    improvements each brings (adaptive LNS)."""
     k = paths.shape[0]
     big_t = occ.shape[0] - 1
     chosen = np.zeros(k, dtype=np.bool_)
     subset = np.empty(size, dtype=np.int64)
     old_arr = np.empty(size, dtype=np.int64)
     tmp = np.empty(big_t + 1, dtype=np.int32)
+    queue = np.empty(nb.shape[0], dtype=np.int64)
+    seen = np.zeros(nb.shape[0], dtype=np.int32)
+    mark = 0
     for _ in range(n_iters):
         counters[0] += 1
         m = 0
-        if rand01(rng) < 0.5:  # a delayed agent and the agents in the way of its shortest path
+        r = rand01(rng) * (weights[0] + weights[1] + weights[2])
+        kind = 0 if r < weights[0] else (1 if r < weights[0] + weights[1] else 2)
+        if kind == 2:  # map-based: the agents that pass the cells around a random cell of a random path
+            a = rand_below(rng, k)
+            v = paths[a, rand_below(rng, arrival[a] + 1)] if arrival[a] > 0 else paths[a, 0]
+            mark += 1
+            head, tail = 0, 1
+            queue[0] = v
+            seen[v] = mark
+            while head < tail and m < size and head < 32:
+                c = queue[head]
+                head += 1
+                off = rand_below(rng, big_t + 1)
+                for dt in range(big_t + 1):
+                    j = occ[(off + dt) % (big_t + 1), c]
+                    if j >= 0 and not chosen[j]:
+                        chosen[j] = True
+                        subset[m] = j
+                        m += 1
+                        if m >= size:
+                            break
+                for q in range(1, nb.shape[1]):
+                    u = nb[c, q]
+                    if u < 0:
+                        break
+                    if seen[u] != mark:
+                        seen[u] = mark
+                        queue[tail] = u
+                        tail += 1
+        elif kind == 1:  # a delayed agent and the agents in the way of its shortest path
             a = rand_below(rng, k)
             for _try in range(16):
                 if arrival[a] > dist[a, starts[a]]:
@@ -255,5 +288,9 @@ def lns_refine(n_iters: int, size: int, paths: np.ndarray, arrival: np.ndarray, 
             counters[1] += 1
             if new < old:
                 counters[2] += 1
+        gain = (old - new) if ok and new < old else 0
+        weights[kind] = 0.9 * weights[kind] + 0.1 * gain
+        if weights[kind] < 0.01:
+            weights[kind] = 0.01
         for x in range(m):
             chosen[subset[x]] = False
