@@ -187,6 +187,15 @@ def test_space_time_waits_for_a_reserved_cell_and_passes_behind_it():
         assert cells[t + 1] != other[t + 1] and not (cells[t] == other[t + 1] and cells[t + 1] == other[t])
 
 
+def test_space_time_waits_rather_than_stepping_back_and_forth():
+    nb, n = _corridor(6)
+    res = Reservations(n)
+    res.add_path(7, np.array([3, 2, 2, 2, 2, 3, 4, 5]))  # blocks cell 2 for four steps
+    cells, _ = search(cell_graph(nb, np.abs(np.arange(n) - 4), 0, 4), res, 0, n, False, Workspace())
+    assert len(cells) == 8 and cells[-1] == 4
+    assert int(np.sum(cells[1:] != cells[:-1])) == 4  # the four moves it needs, every other step a wait
+
+
 def test_space_time_goal_only_where_no_later_reservation_blocks_staying():
     nb, n = _corridor(3)
     res = Reservations(n + 0)

@@ -28,7 +28,7 @@ from agv_aco.fleet.instance import FleetInstance
 from agv_aco.fleet.registry import register_solver
 from agv_aco.fleet.resources import check_budget
 from agv_aco.fleet.result import FleetResult
-from agv_aco.fleet.space_time import Reservations, Workspace, cell_graph, search
+from agv_aco.fleet.space_time import STATE_BYTES, Reservations, Workspace, cell_graph, search
 from agv_aco.validate import Int, Real, check_fields, option
 
 #: constraint kinds: a vertex (cell at t) or a move (from cell to cell, leaving at t)
@@ -147,7 +147,7 @@ class _LowLevel:
             if kind == VERTEX:
                 res.block(u, t)
         states = self.n * (t_max + 3)
-        if states * 16 > self.config.max_memory_mb * 2**20:
+        if states * STATE_BYTES > self.config.max_memory_mb * 2**20:
             raise MemoryError(f"agent {agent}'s low-level search needs {states:,} states, more than "
                               f"max_memory_mb={self.config.max_memory_mb:g}")
         cells, n_exp = search(self.graphs[agent], res, agent, self.w, self.instance.moves == 8, self.workspace,
@@ -158,8 +158,8 @@ class _LowLevel:
 
 def run_cbs(instance: FleetInstance, config: CBSConfig, seed: int, deadline: float) -> FleetResult:
     """Conflict-based search (see the module docstring); ``seed`` is unused (CBS is deterministic)."""
-    n = instance.grid.n_cells
-    check_budget("cbs", instance, {"one low-level search": 16 * n * (2 * (instance.grid.height + instance.grid.width) + 2)},
+    span = 2 * (instance.grid.height + instance.grid.width) + 2  # time steps of a search across the map and back
+    check_budget("cbs", instance, {"one low-level search": STATE_BYTES * instance.grid.n_cells * span},
                  config.max_memory_mb, config.max_work, "CBS is for small instances")
     low = _LowLevel(instance, config)
     k = instance.n_agents

@@ -36,12 +36,9 @@ from agv_aco.fleet.instance import FleetInstance
 from agv_aco.fleet.registry import register_solver
 from agv_aco.fleet.resources import check_budget
 from agv_aco.fleet.result import FleetResult
-from agv_aco.fleet.space_time import Reservations, Workspace, cell_graph, route_graph, search
+from agv_aco.fleet.space_time import STATE_BYTES, Reservations, Workspace, cell_graph, route_graph, search
 from agv_aco.planners import plan, planner_info
 from agv_aco.validate import NONE_WORDS, Bool, Choice, Int, Real, Rule, check_fields, option
-
-#: bytes per space-time state of the search (stamp int32, time int32, parent int64)
-STATE_BYTES = 16
 
 
 class PlannerName(Rule):

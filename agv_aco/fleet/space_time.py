@@ -11,8 +11,9 @@ at a time after which no reservation touches it, so the agent can stay there for
 
 Time is capped at ``last + 1`` (``last``: the last reserved step): beyond it the table no longer changes,
 so states (v, t > last) are one state (v, last + 1) and the search is finite and complete: it finds the
-earliest arrival whenever one exists under the reservations. The heuristic is the true distance to the
-goal ignoring the others (:func:`agv_aco.fleet.distances.goal_distances`), admissible and consistent.
+earliest arrival whenever one exists under the reservations, and among those one with the fewest moves
+(an AGV waits rather than stepping back and forth). The heuristic is the true distance to the goal
+ignoring the others (:func:`agv_aco.fleet.distances.goal_distances`), admissible and consistent.
 The kernel keeps its per-state arrays between searches (stamped, so nothing is cleared per call).
 """
 
@@ -26,6 +27,11 @@ import numpy as np
 from agv_aco.planners.astar import _heap_pop, _push_growing
 
 FREE, BLOCKED, RESTING = -1, -2, -3
+#: among paths of equal arrival time, fewer moves first (waiting beats stepping back and forth): the moves count
+#: (plus the distance left, admissible for it) enters the key at this weight, far below one time step
+MOVE_TIE = 1e-6
+#: bytes per space-time state of the search's arrays (stamp int32, time int32, parent int64, moves int32)
+STATE_BYTES = 20
 #: ``rest`` of a cell nobody rests at
 NEVER = np.iinfo(np.int32).max
 
@@ -78,7 +84,7 @@ def _move_ok(occ, rest, t, u, v, agent, width, moves8, following):
 
 @numba.njit(cache=True)
 def _search(succ, cell_of, hn, start, goal, occ, rest, last_seen, eblock, t_cap, agent, width, moves8, following,
-            max_expansions, stamp, gen, g, parent):
+            max_expansions, stamp, gen, g, parent, mv):
     """Space-time A* from node ``start`` at t=0 to node ``goal``; returns (nodes per step, expansions).
 
     States are ``node * (t_cap + 1) + min(t, t_cap)``; ``stamp``/``g``/``parent`` hold at least that many
@@ -92,8 +98,9 @@ def _search(succ, cell_of, hn, start, goal, occ, rest, last_seen, eblock, t_cap,
     s0 = start * span
     stamp[s0] = gen
     g[s0] = 0
+    mv[s0] = 0
     parent[s0] = -1
-    keys[0, 0] = hn[start]
+    keys[0, 0] = hn[start] + MOVE_TIE * hn[start]
     keys[0, 1] = 0.0
     vals[0] = s0
     size = 1
@@ -127,13 +134,16 @@ def _search(succ, cell_of, hn, start, goal, occ, rest, last_seen, eblock, t_cap,
             if not _move_ok(occ, rest, t, u, v, agent, width, moves8, following):
                 continue
             s2 = m * span + tc
+            nm = mv[s] + (1 if v != u else 0)
             if stamp[s2] == gen:
-                if g[s2] < 0 or g[s2] <= tn:
+                if g[s2] < 0 or g[s2] < tn or (g[s2] == tn and mv[s2] <= nm):
                     continue
             stamp[s2] = gen
             g[s2] = tn
+            mv[s2] = nm
             parent[s2] = s
-            keys, vals, size = _push_growing(keys, vals, size, float(tn + hn[m]), float(tn), s2)
+            f = float(tn + hn[m]) + MOVE_TIE * float(nm + hn[m])
+            keys, vals, size = _push_growing(keys, vals, size, f, float(tn), s2)
     if found < 0:
         return np.empty(0, dtype=np.int64), expanded
     length = -g[found]  # t + 1
@@ -152,6 +162,7 @@ class Workspace:
         self.stamp = np.zeros(0, dtype=np.int32)
         self.g = np.zeros(0, dtype=np.int32)
         self.parent = np.zeros(0, dtype=np.int64)
+        self.mv = np.zeros(0, dtype=np.int32)
         self.gen = 0
 
     def ready(self, n_states: int) -> int:
@@ -161,6 +172,7 @@ class Workspace:
             self.stamp = np.zeros(size, dtype=np.int32)
             self.g = np.zeros(size, dtype=np.int32)
             self.parent = np.zeros(size, dtype=np.int64)
+            self.mv = np.zeros(size, dtype=np.int32)
             self.gen = 0
         self.gen += 1
         return self.gen
@@ -244,5 +256,5 @@ def search(graph: Graph, res: Reservations, agent: int, width: int, moves8: bool
     gen = workspace.ready(n_states)
     nodes, expanded = _search(graph.succ, graph.cell_of, graph.h, graph.start, graph.goal, res.occ, res.rest,
                               res.last_seen, blocks, t_cap, agent, width, moves8, following, max_expansions,
-                              workspace.stamp, gen, workspace.g, workspace.parent)
+                              workspace.stamp, gen, workspace.g, workspace.parent, workspace.mv)
     return graph.cell_of[nodes], expanded
