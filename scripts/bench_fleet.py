@@ -36,7 +36,10 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from agv_aco.fleet import FleetInstance, check_solution, solve, sum_of_loss, warehouse_instance
+from agv_aco.fleet.lacam import refine_configs
 from agv_aco.fleet.metrics import lower_bounds
 from agv_aco.fleet.result import trim_paths
 from agv_aco.maps.warehouse import WarehouseLayout
@@ -204,7 +207,11 @@ def main() -> int:
     t_warm = time.perf_counter()  # numba kernels: load (or compile) once, outside the timed runs
     tiny = FleetInstance.from_scen(next((bench / "movingai" / "scen").glob("*-random-1.scen")), 5)
     for solver in ("lacam", "pibt"):
-        solve(tiny, solver, time_limit=600.0, seed=0)
+        first = solve(tiny, solver, time_limit=600.0, seed=0, **({"anytime": False} if solver == "lacam" else {}))
+    w = tiny.grid.width
+    horizon = max(len(p) for p in first.paths)
+    configs = [[p[min(t, len(p) - 1)][0] * w + p[min(t, len(p) - 1)][1] for p in first.paths] for t in range(horizon)]
+    refine_configs(tiny, np.array(configs, dtype=np.int32), seed=0, iterations=1)  # the LNS kernels too
     warm_s = time.perf_counter() - t_warm
 
     rows: list[dict[str, Any]] = []
