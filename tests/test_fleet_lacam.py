@@ -155,6 +155,10 @@ def test_resources_are_refused_before_allocating() -> None:
         solve(inst, "pibt", max_memory_mb=1, max_steps=10_000)
     with pytest.raises(ValueError, match=r"6.44e\+04 cell visits .* limit option max_work=1e\+03; use at most 2 agents"):
         solve(inst, "lacam", max_work=1000)
+    crowd = random_instance(GridMap(np.zeros((150, 150), dtype=bool)), 20_001, seed=0)
+    for solver in ("pibt", "lacam"):
+        with pytest.raises(ValueError, match=f"{solver} with 20,001 agents .* at most 20,000 agents"):
+            solve(crowd, solver)
     for bad, message in (({"restart_rate": 2}, "restart_rate"), ({"anytime": "yes"}, "anytime"),
                          ({"max_steps": 0}, "max_steps")):
         solver = "pibt" if "max_steps" in bad else "lacam"

@@ -199,7 +199,7 @@ def _refine(instance: FleetInstance, config: LacamConfig, configs: np.ndarray, d
     backup = np.empty((size, horizon), dtype=np.int32)
     counters = np.zeros(3, dtype=np.int64)
     weights = np.ones(3)  # random, agent-based, map-based neighbourhoods
-    chunk, start_loss = 4, _loss(paths, goals)
+    chunk, start_loss = 1, _loss(paths, goals)
     t0 = time.perf_counter()
     while (counters[0] < iterations) if iterations is not None else (time.perf_counter() < deadline):
         t_chunk = time.perf_counter()

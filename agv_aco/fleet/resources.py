@@ -5,6 +5,8 @@ from __future__ import annotations
 from agv_aco.fleet.instance import FleetInstance
 
 MB = 2**20
+#: PIBT recurses once per pushed agent: more agents than this could overflow the native stack
+MAX_PIBT_AGENTS = 20_000
 
 
 def distance_bytes(instance: FleetInstance) -> int:
@@ -18,6 +20,8 @@ def check_budget(solver: str, instance: FleetInstance, parts: dict[str, float], 
     (K backward searches over H*W cells) is above its limit, naming the estimate, the limit option and ``hint``."""
     k, n = instance.n_agents, instance.grid.n_cells
     size = f"{k:,} agents on a {instance.grid.height}x{instance.grid.width} map ({n:,} cells)"
+    if solver in ("pibt", "lacam") and k > MAX_PIBT_AGENTS:
+        raise ValueError(f"{solver} with {size}: at most {MAX_PIBT_AGENTS:,} agents (PIBT's recursion depth)")
     work = float(k) * n
     if work > max_work:
         raise ValueError(f"{solver} with {size} needs {work:.3g} cell visits for its goal distances, above the limit "
