@@ -69,7 +69,14 @@ def command_problems(command: str, parse: bool) -> list[str]:
     name = next((w for w in words if not w.startswith("-")), None)
     if name not in choices:
         return [f"{name!r} is no subcommand of agv-aco ({', '.join(choices)})"]
-    known = set(choices[name]._option_string_actions) | set(parser._option_string_actions)
+    command_parser = choices[name]
+    nested = next((a for a in command_parser._actions if isinstance(a, argparse._SubParsersAction)), None)
+    if nested is not None:  # `agv-aco fleet plan ...`: the flags belong to the nested subcommand
+        second = next((w for w in words[words.index(name) + 1:] if not w.startswith("-")), None)
+        if second not in nested.choices:
+            return [f"{second!r} is no subcommand of agv-aco {name} ({', '.join(nested.choices)})"]
+        command_parser, name = nested.choices[second], f"{name} {second}"
+    known = set(command_parser._option_string_actions) | set(parser._option_string_actions)
     problems = [f"agv-aco {name} has no {f}" for f in FLAG.findall(" ".join(words)) if f not in known]
     if parse and not problems:
         try:
@@ -91,5 +98,7 @@ def test_command_check_catches_mistakes() -> None:
     assert command_problems("agv-aco plan default --jsn", parse=True) == ["agv-aco plan has no --jsn"]
     assert command_problems("agv-aco plot default", parse=False)[0].startswith("'plot' is no subcommand")
     assert command_problems("agv-aco evaluate --workers two", parse=True)[0].startswith("does not parse")
+    assert command_problems("agv-aco fleet plan default --agents 2 --jsn", parse=False) == ["agv-aco fleet plan has no --jsn"]
+    assert command_problems("agv-aco fleet plot default", parse=False)[0].startswith("'plot' is no subcommand of agv-aco fleet")
     assert FLAG.findall("plan MAP [--start R,C] [-o KEY=VALUE ...] --obs waypoints|goal maps/a-24x24.map") == \
         ["--start", "-o", "--obs"]
