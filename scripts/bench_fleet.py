@@ -12,8 +12,8 @@ agv_aco.fleet.check_solution, and a conflicting one counts as a failure):
 * ``warehouse``: ``--warehouse-agents`` agents (1000) on a generated 63x161 warehouse with 1-cell aisles
   (``shelf_length=5,shelf_rows=31,shelf_cols=26``), starts and goals beside shelves; the same solvers.
 * ``quality``: ``--quality-agents`` (200) of the random/room/maze scen files within the whole ``--time-limit``: lacam
-  (LaCAM* then LNS) against pymapf ``lacam`` with ``anytime=True`` and pymapf ``lns`` (initial lacam); the figure is
-  sum of loss over its lower bound (target <= 1.3).
+  (LaCAM* then LNS) and its first solution (``anytime=False``) against pymapf ``lacam`` (first solution), ``lacam``
+  with ``anytime=True`` and ``lns`` (initial lacam); the figure is sum of loss over its lower bound (target <= 1.3).
 
 The peer is optional: ``pip install pymapf==0.9.0`` (not a project dependency). Without it the peer rows say
 "pymapf not installed". Each peer run is a child process killed at 3x the budget (pymapf is pure Python). numba
@@ -36,7 +36,10 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from agv_aco.fleet import FleetInstance, check_solution, solve, sum_of_loss, warehouse_instance
+from agv_aco.fleet.lacam import refine_configs
 from agv_aco.fleet.metrics import lower_bounds
 from agv_aco.fleet.result import trim_paths
 from agv_aco.maps.warehouse import WarehouseLayout
@@ -159,7 +162,8 @@ def instances(bench: Path, quality_agents: int, warehouse_agents: int) -> list[t
 def solvers_for(section: str) -> tuple[list[tuple[str, dict]], list[tuple[str, dict]]]:
     """(ours, peer) solver specs of a section."""
     if section == "quality":
-        return [("lacam", {})], [("lacam", {"anytime": True}), ("lns", {"initial": "lacam"})]
+        return [("lacam", {}), ("lacam", {"anytime": False})], \
+            [("lacam", {}), ("lacam", {"anytime": True}), ("lns", {"initial": "lacam"})]
     return [("lacam", {"anytime": False}), ("pibt", {})], [("lacam", {})]
 
 
@@ -203,7 +207,11 @@ def main() -> int:
     t_warm = time.perf_counter()  # numba kernels: load (or compile) once, outside the timed runs
     tiny = FleetInstance.from_scen(next((bench / "movingai" / "scen").glob("*-random-1.scen")), 5)
     for solver in ("lacam", "pibt"):
-        solve(tiny, solver, time_limit=600.0, seed=0)
+        first = solve(tiny, solver, time_limit=600.0, seed=0, **({"anytime": False} if solver == "lacam" else {}))
+    w = tiny.grid.width
+    horizon = max(len(p) for p in first.paths)
+    configs = [[p[min(t, len(p) - 1)][0] * w + p[min(t, len(p) - 1)][1] for p in first.paths] for t in range(horizon)]
+    refine_configs(tiny, np.array(configs, dtype=np.int32), seed=0, iterations=1)  # the LNS kernels too
     warm_s = time.perf_counter() - t_warm
 
     rows: list[dict[str, Any]] = []
