@@ -27,12 +27,14 @@ import argparse
 import csv
 import io
 import os
+import queue
 import re
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -241,38 +243,52 @@ def _run_tests(tree: Path, files: list[str], behavioural: bool, timeout: float) 
     return "caught", f"pytest exit {r.returncode}: {tail[0][:80]}", dt
 
 
-def check(mutations: list[Mutation], tree: Path, behavioural: bool, timeout: float, old_tests: str) -> list[dict]:
-    rows = []
-    for mu in mutations:
-        path = tree / mu.file
-        row = {"id": mu.id, "group": mu.group, "file": mu.file, "description": mu.description}
-        text = path.read_text() if path.exists() else ""
-        count = text.count(mu.old)
-        if count != 1:
-            row.update(applicable="no", note=f"old text found {count} times", old="-", new="-", before="n/a", after="n/a")
-            rows.append(row)
-            print(f"{mu.id}: not applicable ({row['note']})", flush=True)
-            continue
-        old_tests, new_tests = MODULE_TESTS.get(mu.file, ([], NEW_TESTS))
-        st = path.stat()
+def check_one(mu: Mutation, tree: Path, behavioural: bool, timeout: float, old_mode: str) -> dict:
+    """Apply ``mu`` in ``tree``, run its module's new and old tests, restore the file; the table row."""
+    path = tree / mu.file
+    row = {"id": mu.id, "group": mu.group, "file": mu.file, "description": mu.description}
+    text = path.read_text() if path.exists() else ""
+    count = text.count(mu.old)
+    if count != 1:
+        row.update(applicable="no", note=f"old text found {count} times", old="-", new="-", before="n/a", after="n/a")
+        print(f"{mu.id}: not applicable ({row['note']})", flush=True)
+        return row
+    old_files, new_files = MODULE_TESTS.get(mu.file, ([], NEW_TESTS))
+    st = path.stat()
+    try:
+        path.write_text(text.replace(mu.old, mu.new))
+        new_out, new_by, t_new = _run_tests(tree, new_files, behavioural, timeout)
+        if old_mode == "none" or (old_mode == "other" and mu.group != O):
+            # survivors and pinned-only mutations survived the whole old suite in issue 20's run
+            old_out, old_by, t_old = ("survived (issue 20)" if mu.group != O else "not run"), "", 0.0
+        else:
+            old_out, old_by, t_old = _run_tests(tree, old_files, behavioural, timeout)
+    finally:
+        path.write_text(text)
+        os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))
+    before = "caught" if old_out == "caught" else "survived" if old_out.startswith("survived") else old_out
+    after = "caught" if "caught" in (old_out, new_out) else (old_out if old_out == "timeout" else new_out)
+    row.update(applicable="yes", old=old_out, old_by=old_by, new=new_out, new_by=new_by, before=before, after=after,
+               seconds=round(t_old + t_new, 1), note="")
+    print(f"{mu.id}: old {old_out} {old_by} | new {new_out} {new_by} ({t_old + t_new:.0f} s)", flush=True)
+    return row
+
+
+def check(mutations: list[Mutation], trees: list[Path], behavioural: bool, timeout: float, old_mode: str) -> list[dict]:
+    """Every mutation's row, in the given order; ``len(trees)`` mutations at a time, each in its own copy."""
+    free: queue.Queue = queue.Queue()
+    for t in trees:
+        free.put(t)
+
+    def run(mu: Mutation) -> dict:
+        tree = free.get()
         try:
-            path.write_text(text.replace(mu.old, mu.new))
-            new_out, new_by, t_new = _run_tests(tree, new_tests, behavioural, timeout)
-            if old_tests == "none" or (old_tests == "other" and mu.group != O):
-                # survivors and pinned-only mutations survived the whole old suite in issue 20's run
-                old_out, old_by, t_old = ("survived (issue 20)" if mu.group != O else "not run"), "", 0.0
-            else:
-                old_out, old_by, t_old = _run_tests(tree, old_tests, behavioural, timeout)
+            return check_one(mu, tree, behavioural, timeout, old_mode)
         finally:
-            path.write_text(text)
-            os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))
-        before = "caught" if old_out == "caught" else "survived" if old_out.startswith("survived") else old_out
-        after = "caught" if "caught" in (old_out, new_out) else (old_out if old_out == "timeout" else new_out)
-        row.update(applicable="yes", old=old_out, old_by=old_by, new=new_out, new_by=new_by, before=before, after=after,
-                   seconds=round(t_old + t_new, 1), note="")
-        rows.append(row)
-        print(f"{mu.id}: old {old_out} {old_by} | new {new_out} {new_by} ({t_old + t_new:.0f} s)", flush=True)
-    return rows
+            free.put(tree)
+
+    with ThreadPoolExecutor(max_workers=len(trees)) as ex:
+        return list(ex.map(run, mutations))
 
 
 def _tally(rows: list[dict], key: str, group: str | None = None) -> str:
@@ -306,6 +322,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--old-tests", choices=("all", "other", "none"), default="all",
                     help="run the old tests for every mutation (all), only for the 'other' group (the survivors and "
                          "pinned-only ones survived the old suite in issue 20's whole-suite run), or none")
+    ap.add_argument("--jobs", type=int, default=1, help="mutations checked at once, each in its own copy (default 1)")
     ap.add_argument("--timeout", type=float, default=600.0, help="seconds per test run before it counts as a timeout")
     ap.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     a = ap.parse_args(argv)
@@ -318,10 +335,14 @@ def main(argv: list[str] | None = None) -> int:
     if out.exists() and not a.overwrite:
         print(f"mutation_check: {out} exists; use --overwrite or another --out", file=sys.stderr)
         return 2
+    if a.jobs < 1:
+        print(f"mutation_check: --jobs must be an integer >= 1, got {a.jobs}", file=sys.stderr)
+        return 2
     with tempfile.TemporaryDirectory(prefix="agv-mutation-") as tmp:
-        tree = Path(tmp)
-        _copy_tree(tree)
-        rows = check(muts, tree, not a.all_tests, a.timeout, a.old_tests)
+        trees = [Path(tmp) / f"copy{j}" for j in range(a.jobs)]
+        for t in trees:
+            _copy_tree(t)
+        rows = check(muts, trees, not a.all_tests, a.timeout, a.old_tests)
     command = "python scripts/mutation_check.py" + (" " + " ".join(argv if argv is not None else sys.argv[1:])).rstrip()
     out.parent.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out, markdown(rows, not a.all_tests, command))
