@@ -185,3 +185,29 @@ def test_yield_to_agv_takes_true_or_false_and_refuses_a_typo():
         rule.parse("dynamic_obstacles", "count:2,yield_to_agv:flase")
     with pytest.raises(ValueError, match="yield_to_agv"):
         AGVGridEnv(map=_open(8, 8), dynamic_obstacles={"count": 2, "yield_to_agv": "flase"})
+
+
+def test_whenever_the_physics_reports_contact_the_footprint_geometry_touches():
+    """The physics (pymunk contacts) and the sensors (footprint_clearance) agree: on random 12x12 maps of density
+    0.3 driven by random commands, every step in static contact has a geometric clearance of 0. This is why
+    forcing info["clearance"] to 0 in contact changes no number (issue 20's survivor S2, an equivalent mutation)."""
+    from envs.sensors import footprint_clearance
+
+    env = AGVGridEnv(map={"size": 12, "density": 0.3}, time_limit=20.0)
+    rng = np.random.default_rng(0)
+    contact = 0
+    for ep in range(8):
+        env.reset(seed=ep)
+        g, a = env.grid, np.zeros(2)
+        for k in range(150):
+            if k % 10 == 0:
+                a = np.array([1.0, rng.uniform(-1, 1)]) if rng.random() < 0.7 else rng.uniform(-1, 1, 2)
+            _, _, term, trunc, info = env.step(a)
+            if info["in_contact"]:
+                contact += 1
+                x, y, th = info["pose"]
+                assert footprint_clearance(g.occupancy, g.cell_size, x, y, th, 0.6, 0.4) == 0.0
+                assert info["clearance"] == 0.0
+            if term or trunc:
+                break
+    assert contact > 100  # the random drive does hit things
