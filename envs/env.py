@@ -243,7 +243,7 @@ class AGVGridEnv(gym.Env):
         self._build_world(task, pose)  # 3. the world
         progress = PathProgress(waypoints if task.path is not None else None, (gx, gy), self.waypoint_tolerance)
         self.state = EpisodeState(waypoints, progress, pose[0], pose[1], 0.3 * task.grid.cell_size)
-        self._sense()
+        self._sense(pose)
         self._pending_reset = False
         obs = self._observe(pose)
         if self.config.render_mode == "human":
@@ -278,7 +278,7 @@ class AGVGridEnv(gym.Env):
         pose = v.pose
         x, y = pose[0], pose[1]
         phi = st.moved(x, y)
-        self._sense()
+        self._sense(pose)
         reached = math.hypot(self.goal_xy[0] - x, self.goal_xy[1] - y) <= cfg.goal_tolerance
         reward, new_coll = st.score(phi, v.contacts.collisions, v.contacts.contact_time, reached, cfg.reward_weights,
                                     self.step_dt)
@@ -294,11 +294,11 @@ class AGVGridEnv(gym.Env):
             self.render()
         return obs, float(reward), bool(terminated), bool(truncated), info
 
-    def _sense(self) -> None:
-        """Record the footprint's clearances now (to the map; with moving obstacles, to them)."""
+    def _sense(self, pose: tuple[float, float, float]) -> None:
+        """Record the footprint's clearances at ``pose`` (to the map; with moving obstacles, to them)."""
         v, g = self.vehicle, self.grid
-        dynamic = v.obstacle_clearance(self.obstacles) if self.world.movers is not None else None
-        self.state.clear_of(v.clearance(g.occupancy, g.cell_size), dynamic)
+        dynamic = v.obstacle_clearance(self.obstacles, pose) if self.world.movers is not None else None
+        self.state.clear_of(v.clearance(g.occupancy, g.cell_size, pose), dynamic)
 
     @property
     def compute_reward(self) -> Any:

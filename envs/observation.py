@@ -13,6 +13,7 @@ A new sensor is one part here and its kernel in :mod:`envs.sensors` (numba, the 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -22,7 +23,7 @@ from gymnasium import spaces
 
 from envs.config import EnvConfig
 from envs.dynamic import DynamicObstacles
-from envs.sensors import body_points_into, cast_rays_obstacles_into, clip_into, heading_into
+from envs.sensors import body_points_into, cast_rays_obstacles_into, clip_into
 
 
 class Snapshot:
@@ -94,7 +95,7 @@ def _heading_bounds(c: EnvConfig) -> Bounds:
 
 
 def _fill_heading(out: np.ndarray, s: Snapshot) -> None:
-    heading_into(out, s.heading)
+    out[0], out[1] = math.cos(s.heading), math.sin(s.heading)
 
 
 def _ray_bounds(c: EnvConfig) -> Bounds:

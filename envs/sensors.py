@@ -314,12 +314,6 @@ def body_points_into(out: np.ndarray, points: np.ndarray, first: int, x: float, 
 
 
 @numba.njit(cache=True)
-def heading_into(out: np.ndarray, heading: float) -> None:
-    """``out[:2] = cos, sin`` of the heading (the heading part of the observation)."""
-    out[0], out[1] = math.cos(heading), math.sin(heading)
-
-
-@numba.njit(cache=True)
 def clip_into(obs: np.ndarray, low: np.ndarray, high: np.ndarray) -> None:
     """Clip ``obs`` to ``[low, high]`` element by element, in place."""
     for i in range(obs.shape[0]):

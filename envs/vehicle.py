@@ -98,7 +98,8 @@ class Contacts:
     def substep_done(self, dt: float) -> None:
         """After a physics substep: resumed contacts are current ones now; add ``dt`` to the contact time if touching."""
         r = self.resumed
-        r["static"] = r["dynamic"] = r["vehicle"] = False
+        if r["static"] or r["dynamic"] or r["vehicle"]:
+            r["static"] = r["dynamic"] = r["vehicle"] = False
         t = self.touching
         if t["static"] or t["dynamic"] or t["vehicle"]:
             self.contact_time += dt
@@ -181,11 +182,12 @@ class Vehicle:
         """Before a substep: rate limit the applied command towards the held one and set the control body's velocity."""
         s = self.spec
         dv, dw = s.max_accel * dt, s.max_yaw_accel * dt
-        self.v_cmd += min(dv, max(-dv, self.speed_cmd - self.v_cmd))
-        self.w_cmd += min(dw, max(-dw, self.yaw_cmd - self.w_cmd))
+        v = self.v_cmd = self.v_cmd + min(dv, max(-dv, self.speed_cmd - self.v_cmd))
+        w = self.w_cmd = self.w_cmd + min(dw, max(-dw, self.yaw_cmd - self.w_cmd))
         r = self.body.rotation_vector
-        self.control.velocity = (r.x * self.v_cmd, r.y * self.v_cmd)
-        self.control.angular_velocity = self.w_cmd
+        control = self.control
+        control.velocity = (r.x * v, r.y * v)
+        control.angular_velocity = w
 
     # --- state -----------------------------------------------------------------------------------
     @property
@@ -216,18 +218,19 @@ class Vehicle:
         cast_rays_obstacles_into(occupancy, float(cell_size), x, y, th, self.angles, self.ray_range, obstacles, out)
         return out
 
-    def clearance(self, occupancy: np.ndarray, cell_size: float) -> float:
-        """Footprint distance (m) to the nearest cell square or wall; 0 while touching one."""
+    def clearance(self, occupancy: np.ndarray, cell_size: float, pose: tuple[float, float, float] | None = None) -> float:
+        """Footprint distance (m) to the nearest cell square or wall (at ``pose``, default now); 0 while touching one."""
         if self.contacts.touching["static"]:
             return 0.0
-        x, y, th = self.pose
+        x, y, th = self.pose if pose is None else pose
         return float(footprint_clearance(occupancy, cell_size, x, y, th, self.spec.length, self.spec.width))
 
-    def obstacle_clearance(self, obstacles: np.ndarray) -> float:
-        """Footprint distance (m) to the nearest obstacle row; 0 while touching a moving obstacle or vehicle; inf if none."""
+    def obstacle_clearance(self, obstacles: np.ndarray, pose: tuple[float, float, float] | None = None) -> float:
+        """Footprint distance (m) to the nearest obstacle row (at ``pose``, default now); 0 while touching a moving
+        obstacle or vehicle; inf if none."""
         if self.contacts.touching["dynamic"] or self.contacts.touching["vehicle"]:
             return 0.0
-        x, y, th = self.pose
+        x, y, th = self.pose if pose is None else pose
         return float(obstacle_clearance(x, y, th, self.spec.length, self.spec.width, obstacles))
 
     # --- pickling --------------------------------------------------------------------------------

@@ -198,6 +198,8 @@ class World:
 
     def seen_by(self, vehicle: Vehicle) -> np.ndarray:
         """The obstacle rows ``vehicle``'s sensors see: the moving obstacles, then every other vehicle as a rectangle."""
+        if len(self.vehicles) == 1:
+            return self.obstacles
         others = [v.obstacle_row() for v in self.vehicles if v is not vehicle]
         if not others:
             return self.obstacles
@@ -214,12 +216,19 @@ class World:
             movers.step(n * self.dt, (x, y), lead.spec.radius)
             self.set_obstacle_motion(None, movers.velocities, movers.yaw_rates)  # pymunk moves them where step decided
         space, dt, vehicles = self.space, self.dt, self.vehicles
-        for _ in range(n):
-            for v in vehicles:
+        if len(vehicles) == 1:  # the env's case, without the loops over vehicles
+            v, contacts = vehicles[0], vehicles[0].contacts
+            for _ in range(n):
                 v.drive(dt)
-            space.step(dt)
-            for v in vehicles:
-                v.contacts.substep_done(dt)
+                space.step(dt)
+                contacts.substep_done(dt)
+        else:
+            for _ in range(n):
+                for v in vehicles:
+                    v.drive(dt)
+                space.step(dt)
+                for v in vehicles:
+                    v.contacts.substep_done(dt)
         self.time += n * dt
         if movers is not None:
             movers.commit()
