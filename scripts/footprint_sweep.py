@@ -239,25 +239,25 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"footprint {tag}: {len(res.errors)} runs failed (not in the CSV); the first:\n{res.errors[0]}",
                       file=sys.stderr)
     wall = time.perf_counter() - t0
-    head = ("| aspect | W x L m | maps (safe path) | planner | planned | collision rate | clean success "
+    head = ("| aspect | L x W m | maps (safe path) | planner | planned | collision rate | clean success "
             "| clean where safe | length / optimum | turns | time to goal s |")
     lines = [head, "|---:|---|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
     for (aspect, w), row in table.items():
         if not row.get("maps"):
-            lines.append(f"| {aspect:g} | {w:g} x {aspect * w:.3g} | 0 | (fits at no start) | | | | | | | |")
+            lines.append(f"| {aspect:g} | {aspect * w:.3g} x {w:g} | 0 | (fits at no start) | | | | | | | |")
             continue
         for kind in KINDS:
             e = row[kind]
-            lines.append(f"| {aspect:g} | {w:g} x {aspect * w:.3g} | {row['maps']} ({row['exists']}) | `{kind}` | "
+            lines.append(f"| {aspect:g} | {aspect * w:.3g} x {w:g} | {row['maps']} ({row['exists']}) | `{kind}` | "
                          f"{_pct(e['planned'])} | {_ci(e['collision'])} | {_ci(e['clean'])} | {_ci(e['clean_safe'])} | "
                          f"{_mean(e['length_ratio'], 3)} | {_mean(e['turns'], 1)} | {_mean(e['time'], 1)} |")
     md = "\n".join(lines)
-    wh = ["| W x L m | planner | warehouse runs planned | collisions | clean |", "|---|---|---:|---:|---:|"]
+    wh = ["| L x W m | planner | warehouse runs planned | collisions | clean |", "|---|---|---:|---:|---:|"]
     for (aspect, w), row in table.items():
         if row.get("warehouse"):
             for kind in KINDS:
                 e = row[kind + ":wh"]
-                wh.append(f"| {w:g} x {aspect * w:.3g} | `{kind}` | {e['planned'].value * e['planned'].n:.0f}/"
+                wh.append(f"| {aspect * w:.3g} x {w:g} | `{kind}` | {e['planned'].value * e['planned'].n:.0f}/"
                           f"{e['planned'].n} | {e['collision'].value * e['collision'].n:.0f}/{e['collision'].n} | "
                           f"{e['clean'].value * e['clean'].n:.0f}/{e['clean'].n} |")
     note = (f"{args.maps} random 20x20 maps (density {args.density:g}, open 5x5 patches at start and goal) + "

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from agv_aco.core.grid import Cell
 from agv_aco.maps import default_task, resolve_map
@@ -86,4 +87,6 @@ def run(args: argparse.Namespace) -> int:
         print(" ".join(f"{r},{c}" for r, c in result.path))
     else:
         print(f"{args.planner}: no path ({result.reason})")
+    if plot:
+        print(f"plot: {plot}", file=sys.stderr if args.json else sys.stdout)
     return 0 if result.success else 1

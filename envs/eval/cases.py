@@ -106,11 +106,12 @@ def file_cases(paths: Iterable[str | os.PathLike], task: str = "corners", seed: 
         raise ValueError(f"task must be 'corners' or 'random', got {task!r}")
     out: list[MapCase] = []
     for p in paths:
+        grid = load_map(p)  # first: a missing or bad file is refused in the words of `plan` ("map file not found: ...")
         src = {"file": str(p), "file_sha256": sha256_file(p)}
         if tasks is not None:
-            out += task_cases(load_map(p), Path(p).stem, tasks, seed, src)
+            out += task_cases(grid, Path(p).stem, tasks, seed, src)
         else:
-            out.append(task_case(load_map(p), Path(p).stem, task, seed, start, goal, src))
+            out.append(task_case(grid, Path(p).stem, task, seed, start, goal, src))
     return out
 
 

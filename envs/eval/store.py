@@ -181,8 +181,9 @@ class CsvSink:
 def results_lock(csv_path: str | os.PathLike) -> Iterator[Path]:
     """Hold an exclusive ``flock`` on ``runs.csv.lock`` (holding this pid) while the block runs; never waits.
 
-    A second sweep on the same CSV gets a ValueError naming the pid that holds it. The lock file is
-    left in place (removing it would let a third sweep lock a different file).
+    A second sweep on the same CSV gets a ValueError naming the pid that holds it. After a clean exit
+    the lock file is removed (while still locked); a sweep that locked a file already removed that way
+    (its inode is no longer the path's) refuses, so two sweeps never hold two different lock files.
     """
     lock = lock_path(csv_path)
     if lock.is_dir():
@@ -195,8 +196,16 @@ def results_lock(csv_path: str | os.PathLike) -> Iterator[Path]:
             pid = os.pread(fd, 32, 0).decode("ascii", "replace").strip() or "unknown"
             raise ValueError(f"another evaluate is writing {csv_path} (pid {pid}, lock {lock}); wait for it to finish "
                              "or use another --out") from None
+        try:
+            same = os.stat(lock).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False
+        if not same:
+            raise ValueError(f"another evaluate is writing {csv_path} (it removed the lock {lock} as this one took it); "
+                             "run again")
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         yield lock
+        lock.unlink(missing_ok=True)  # a clean exit: nothing left beside the CSV (still locked while removed)
     finally:
         os.close(fd)  # releases the lock
