@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from script_paths import add_bench_dir
 
 from agv_aco.experiments.protocols import BASELINES, ablation, aggregate, multi_map, warm_up
 from agv_aco.experiments.tables import to_markdown, write_csv
@@ -72,7 +73,7 @@ def main() -> None:
     ap.add_argument("--scen-rows", type=int, default=10)
     ap.add_argument("--scen-seeds", type=int, default=5)
     ap.add_argument("--budgets", default="50,200,500")
-    ap.add_argument("--bench-dir", default=str(Path(__file__).resolve().parents[1].parent / "shared" / "benchmarks"))
+    add_bench_dir(ap)
     ap.add_argument("--out", default="results/quality")
     args = ap.parse_args()
     out = Path(args.out)

@@ -2,6 +2,9 @@
 
     python scripts/bench_astar.py [--planner astar] [--limit N] [--bench-dir ../shared/benchmarks]
 
+By default on the committed subset in tests/data (3 MovingAI 32x32 maps, 221 rows: runs in a fresh clone);
+the documented figures (12 files, 21,717 rows, the 512x512 maps) need ``--bench-dir ../shared/benchmarks``.
+
 Times are per query after a warm-up query on the same map (the move matrix is built once per map
 and cached), median over the rows; the ratio column compares with Dijkstra run in the same process.
 """
@@ -12,7 +15,8 @@ import argparse
 import statistics
 import sys
 import time
-from pathlib import Path
+
+from script_paths import add_bench_dir, bench_folder
 
 from agv_aco.experiments.movingai import run_scenarios
 from agv_aco.maps import load_map, read_scenarios, scenario_map_path
@@ -21,15 +25,13 @@ from agv_aco.planners import plan
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--bench-dir", default=str(Path(__file__).resolve().parents[1].parent / "shared" / "benchmarks"))
+    add_bench_dir(ap)
     ap.add_argument("--planner", default="astar")
     ap.add_argument("--limit", type=int, default=None, help="rows per file (default: all)")
     ap.add_argument("--baseline", default="dijkstra", help="planner timed on a sample for the ratio ('' for none)")
     args = ap.parse_args()
-    scen_dir = Path(args.bench_dir) / "movingai" / "scen"
-    if not scen_dir.is_dir():
-        print(f"no scenario folder at {scen_dir}", file=sys.stderr)
-        return 2
+    scen_dir = bench_folder(args.bench_dir, "movingai/scen")
+    print(f"scenario files of {scen_dir}")
     print(f"{'scenario file':34s} {'size':>9s} {'rows':>6s} {'skip':>5s} {'match':>8s} {'median ms':>10s} "
           f"{'p90 ms':>8s} {'vs ' + args.baseline:>12s}")
     all_ok = True

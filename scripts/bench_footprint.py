@@ -22,6 +22,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from footprint_sweep import patch_map  # noqa: E402
+from script_paths import add_bench_dir, bench_folder  # noqa: E402
 
 from agv_aco.core.footprint import Footprint, footprint_tables  # noqa: E402
 from agv_aco.maps import load_map, read_scenarios, scenario_map_path  # noqa: E402
@@ -38,11 +39,11 @@ def _time(fn) -> float:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--bench-dir", default=str(Path(__file__).resolve().parents[1].parent / "shared" / "benchmarks"))
+    add_bench_dir(ap)
     ap.add_argument("--rows", type=int, default=20)
     ap.add_argument("--aco-maps", type=int, default=10)
     args = ap.parse_args()
-    root = Path(args.bench_dir) / "movingai"
+    root = bench_folder(args.bench_dir)
     for fp in FOOTPRINTS:
         warm_up("astar", footprint=fp)
         warm_up("aco-improved", footprint=fp)
@@ -51,10 +52,13 @@ def main() -> int:
     print(f"{'map':22s} {'footprint':>9s} {'queries':>7s} {'point ms':>9s} {'fp ms':>8s} {'ratio':>6s} "
           f"{'precompute s':>12s} {'fp ok':>6s}")
     ratios = []
-    for scen in sorted((root / "scen").glob("*.scen")):
-        mp = scenario_map_path(scen)
-        grid = load_map(mp)
-        if grid.shape != (512, 512):
+    scens = sorted((root / "scen").glob("*.scen"))
+    grids = {s: load_map(scenario_map_path(s)) for s in scens}
+    size = max((g.shape for g in grids.values()), default=None)  # the 512x512 maps of the full set
+    print(f"A* on the {size[0]}x{size[1]} maps of {root}" if size else f"no scenario files in {root}")
+    for scen in scens:
+        grid = grids[scen]
+        if grid.shape != size:
             continue
         rows = [r for r in read_scenarios(scen) if grid.is_free(r.start) and grid.is_free(r.goal)][-args.rows:]
         queries = [(r.start, r.goal) for r in rows]
@@ -72,7 +76,8 @@ def main() -> int:
                 ok += r.success
             ratio = statistics.median(times) / statistics.median(point)
             ratios.append(ratio)
-            print(f"{mp.stem:22s} {fp[0]:g}x{fp[1]:g}{'':>2s} {len(queries):7d} {1e3 * statistics.median(point):9.1f} "
+            name = scenario_map_path(scen).stem
+            print(f"{name:22s} {fp[0]:g}x{fp[1]:g}{'':>2s} {len(queries):7d} {1e3 * statistics.median(point):9.1f} "
                   f"{1e3 * statistics.median(times):8.1f} {ratio:6.2f} {pre:12.2f} {ok:3d}/{len(queries)}")
     if ratios:
         print(f"A*: largest ratio of medians {max(ratios):.2f} (target <= 3)")

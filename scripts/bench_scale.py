@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numba
 import numpy as np
+from script_paths import add_bench_dir, add_docs, bench_folder, figure_path
 
 from agv_aco.core.moves import move_matrix, neighbour_table
 from agv_aco.maps import default_task, random_map
@@ -318,7 +319,7 @@ def figure(summary: dict, path: Path) -> None:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="results/scale")
-    ap.add_argument("--figure", default="docs/images/scale.png")
+    ap.add_argument("--figure", default=None, help="default docs/images/scale.png with --docs, else results/scale/")
     ap.add_argument("--overwrite", action="store_true")
     ap.add_argument("--maps", type=int, default=5)
     ap.add_argument("--seeds", type=int, default=3)
@@ -327,12 +328,13 @@ def main() -> int:
     ap.add_argument("--big-rows", type=int, default=5)
     ap.add_argument("--big-seeds", type=int, default=1)
     ap.add_argument("--skip", default="", help="comma list of parts to skip: scale,movingai,ablation,ns")
-    ap.add_argument("--bench-dir", default=str(Path(__file__).resolve().parents[1].parent / "shared" / "benchmarks"
-                                               / "movingai"))
+    add_bench_dir(ap)
+    add_docs(ap)
     args = ap.parse_args()
     args.sizes = [int(x) for x in args.sizes.split(",") if x]
     skip = set(filter(None, args.skip.split(",")))
-    out, fig_path = Path(args.out), Path(args.figure)
+    out, fig_path = Path(args.out), figure_path(args.figure, args.docs, "scale.png", "scale")
+    args.bench_dir = str(bench_folder(args.bench_dir))
     for f in (out / "scale.csv", fig_path):
         if f.exists() and not args.overwrite:
             print(f"refusing to overwrite {f} (pass --overwrite)", file=sys.stderr)

@@ -24,6 +24,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from script_paths import add_docs, figure_path  # noqa: E402
 
 from agv_aco.maps import random_map  # noqa: E402
 from envs.eval.cases import generated_cases  # noqa: E402
@@ -117,12 +118,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--density", type=float, default=0.2)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--out", type=Path, default=ROOT / "results" / "rl_comparison.csv")
-    p.add_argument("--figure", type=Path, default=ROOT / "docs" / "images" / "rl_learning_curves.png")
-    p.add_argument("--trajectories", type=Path, default=ROOT / "docs" / "images" / "rl_trajectories.png")
+    p.add_argument("--figure", type=Path, default=None, help="default: docs/images with --docs, else results/rl")
+    p.add_argument("--trajectories", type=Path, default=None, help="default: docs/images with --docs, else results/rl")
+    add_docs(p)
     p.add_argument("--trajectory-map", type=int, default=TEST_SEED_BASE + 16,
                    help="map seed of the trajectory figure (default: one where the goal-only agent gets stuck)")
     p.add_argument("--overwrite", action="store_true")
     args = p.parse_args(argv)
+    args.figure = figure_path(args.figure, args.docs, "rl_learning_curves.png", "rl")
+    args.trajectories = figure_path(args.trajectories, args.docs, "rl_trajectories.png", "rl")
     register_driver_kinds()  # the ppo:PATH specs (the sweep hands the kind on to its workers)
     for m in args.models:
         if not m.is_file():

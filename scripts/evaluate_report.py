@@ -22,6 +22,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from script_paths import ROOT, add_docs  # noqa: E402
 
 from agv_aco.maps import random_map  # noqa: E402
 from agv_aco.specs import split_specs  # noqa: E402
@@ -221,7 +222,8 @@ def claims(recs: Sequence[RolloutRecord]) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--csv", default="results/evaluate/paper-20x20.csv")
-    ap.add_argument("--images", default="docs/images")
+    ap.add_argument("--images", default=None, help="figure folder (default: docs/images with --docs)")
+    add_docs(ap)
     ap.add_argument("--prefix", default="eval_")
     ap.add_argument("--report", default="results/evaluate/report.md")
     ap.add_argument("--example", help="map id for the trajectory figure (default: chosen as in the docstring)")
@@ -230,7 +232,8 @@ def main(argv: list[str] | None = None) -> int:
     recs = read_records(args.csv)
     if not recs:
         raise SystemExit(f"no rows in {args.csv}")
-    img = Path(args.images)
+    default = ROOT / "docs" / "images" if args.docs else ROOT / "results" / "evaluate" / "images"
+    img = Path(args.images) if args.images else default
     img.mkdir(parents=True, exist_ok=True)
     names = _planners(recs)
     clearance_figure(recs, img / f"{args.prefix}clearance.png")

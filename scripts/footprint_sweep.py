@@ -32,6 +32,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from script_paths import add_docs, figure_path  # noqa: E402
 
 from agv_aco.core.grid import GridMap  # noqa: E402
 from agv_aco.maps.generate import random_map  # noqa: E402
@@ -192,7 +193,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-warehouse", action="store_true")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="results/evaluate/footprint", help="folder of the per-footprint CSVs and the table")
-    ap.add_argument("--figure", default="docs/images/eval_footprint.png")
+    ap.add_argument("--figure", default=None, help="default docs/images/eval_footprint.png with --docs, else in --out")
+    add_docs(ap)
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
     widths = [float(w) for w in args.widths.split(",")]
@@ -201,6 +203,8 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_warehouse:
         cases += warehouse_cases()
     out = Path(args.out)
+    args.figure = figure_path(args.figure, args.docs, "eval_footprint.png", "evaluate/footprint") \
+        if args.figure or args.docs else out / "eval_footprint.png"
     out.mkdir(parents=True, exist_ok=True)
     if args.turn_costs:
         return turn_cost_study(cases, args, out)

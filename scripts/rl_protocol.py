@@ -37,6 +37,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from script_paths import add_docs, figure_path  # noqa: E402
+
 from agv_aco.plain import write_text_atomic  # noqa: E402
 from envs.rl.config import TEST_SEED_BASE  # noqa: E402
 
@@ -314,7 +316,11 @@ def cmd_analyse(args: argparse.Namespace) -> int:
     out.append("Runs per algorithm: " + ", ".join(f"`{a}` {n}" for a, n in runs.items()) + ".\n")
     out.append("## CPU time per training (`cpu_s` of `train`; from the folders' protocol.json)\n\n"
                + cpu_markdown([args.out_dir, *args.curve_dirs]))
-    report = args.report
+    report = args.report or (ROOT / "docs" if args.docs else ROOT / "results" / "rl_protocol") / "rl_protocol_report.md"
+    report.parent.mkdir(parents=True, exist_ok=True)
+    args.profile_figure = figure_path(args.profile_figure, args.docs, "rl_profiles.png", "rl_protocol")
+    args.curves_figure = figure_path(args.curves_figure, args.docs, "rl_protocol_curves.png", "rl_protocol")
+    args.profile_figure.parent.mkdir(parents=True, exist_ok=True)
     write_text_atomic(report, "\n".join(out))
     print("\n".join(out))
     plot_profiles(pairs_of[0][1], pairs_of[0][0], args.profile_figure, args.reps)
@@ -415,9 +421,11 @@ def main(argv: list[str] | None = None) -> int:
     a.add_argument("--metrics", nargs="+", default=["clean_success", "success", "collision_free"])
     a.add_argument("--reps", type=int, default=2000, help="bootstrap resamples")
     a.add_argument("--curve-dirs", nargs="*", type=Path, default=[], help="more model folders for the curves figure")
-    a.add_argument("--report", type=Path, default=ROOT / "docs" / "rl_protocol_report.md", help="the report (markdown)")
-    a.add_argument("--profile-figure", type=Path, default=ROOT / "docs" / "images" / "rl_profiles.png")
-    a.add_argument("--curves-figure", type=Path, default=ROOT / "docs" / "images" / "rl_protocol_curves.png")
+    a.add_argument("--report", type=Path, default=None,
+                   help="the report (markdown; default docs/rl_protocol_report.md with --docs, else results/rl_protocol/)")
+    a.add_argument("--profile-figure", type=Path, default=None)
+    a.add_argument("--curves-figure", type=Path, default=None)
+    add_docs(a)
     a.set_defaults(func=cmd_analyse)
     args = p.parse_args(argv)
     return args.func(args)

@@ -14,6 +14,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+from script_paths import SUBSET, add_bench_dir
 
 from agv_aco.experiments.protocols import sweep_rho, warm_up
 from agv_aco.experiments.tables import to_markdown, write_csv
@@ -21,7 +22,7 @@ from agv_aco.maps import default_map, default_task, load_map, random_maps, read_
 from agv_aco.plain import jsonable
 from agv_aco.planners import plan
 
-BENCH = Path(__file__).resolve().parents[1].parent / "shared" / "benchmarks"
+BENCH = SUBSET  # --bench-dir
 #: the random maps of ``--maps``: 20x20, density 0.3, seeds 1000.. (the seeds the documented numbers used)
 MAPS_SIZE, MAPS_DENSITY, MAPS_SEED = 20, 0.3, 1000
 WIDE_SCEN = ["random-32-32-20-random-1.scen", "room-32-32-4-random-1.scen", "arena.map.scen"]
@@ -56,7 +57,10 @@ def main() -> None:
     ap.add_argument("--rhos", default="0.1,0.2,0.3,0.4,0.5")
     ap.add_argument("--no-wide", action="store_true", help="skip the classic and MovingAI maps")
     ap.add_argument("--out", default="results/sweep_rho")
+    add_bench_dir(ap)
     args = ap.parse_args()
+    global BENCH
+    BENCH = Path(args.bench_dir)
     grid = default_map()
     start, goal = default_task(grid)
     warm_up(grid, start, goal)

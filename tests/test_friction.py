@@ -82,3 +82,32 @@ def test_the_footprint_commands_run_as_written(tmp_path, capsys, monkeypatch) ->
         text = capsys.readouterr().out
         assert "no safe path" not in text and "no path" not in text
     assert "100% [21, 100]" in text  # both footprint-aware runs reached the goal without a collision
+
+
+def test_the_readmes_result_commands_parse_and_the_dynamic_claim_names_its_density() -> None:
+    from envs.cli import build_parser
+
+    text = (ROOT / "README.md").read_text()
+    results = text[text.index("## Results"):]
+    inline = [" ".join(c.split()) for c in re.findall(r"`(agv-aco [^`]+)`", results, re.S)]
+    assert len(inline) >= 3
+    parser = build_parser()
+    for command in inline:
+        parser.parse_args(shlex.split(command)[1:])  # argparse exits (a test failure) on a wrong flag
+    dynamic = next(c for c in inline if "--dynamic" in c)
+    assert "--density 0.15" in dynamic and "astar:local=dwa" in dynamic
+
+
+def test_scripts_default_to_the_clones_subset_and_results() -> None:
+    for script in sorted(p for p in (ROOT / "scripts").glob("*.py") if p.name != "script_paths.py"):
+        text = script.read_text()
+        assert '"shared"' not in text, f"{script.name} reads ../shared by default"
+        assert not re.search(r'default=[^\n]*"docs', text) and 'default=ROOT / "docs"' not in text, \
+            f"{script.name} writes into docs/ without --docs"
+
+
+def test_bench_astar_runs_in_a_clone_on_the_subset() -> None:
+    out = subprocess.run([sys.executable, "scripts/bench_astar.py", "--limit", "3", "--baseline", ""], cwd=ROOT,
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "tests/data/movingai/scen" in out.stdout and out.stdout.count("100.00%") == 3
