@@ -138,8 +138,9 @@ def test_vector_env_reports_the_failing_workers_message() -> None:
     from gymnasium.vector import AsyncVectorEnv
 
     venv = AsyncVectorEnv([lambda: AGVGridEnv(map=_walled()) for _ in range(2)])
-    try:
-        with pytest.raises(ValueError, match=r"start \(4, 0\) and goal \(2, 5\) are not connected"):
+    try:  # gymnasium logs the worker's traceback as warnings: expected here, so caught and checked, not printed
+        with pytest.warns(UserWarning, match="ERROR: (Received the following error from Worker|Traceback|Raising)"), \
+                pytest.raises(ValueError, match=r"start \(4, 0\) and goal \(2, 5\) are not connected"):
             venv.reset(seed=0, options={"task": ((4, 0), (2, 5))})
     finally:
         venv.close(terminate=True)

@@ -111,3 +111,11 @@ def test_bench_astar_runs_in_a_clone_on_the_subset() -> None:
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     assert "tests/data/movingai/scen" in out.stdout and out.stdout.count("100.00%") == 3
+
+
+def test_the_ci_runs_exactly_the_readmes_test_command() -> None:
+    readme = (ROOT / "README.md").read_text()
+    (command,) = [line for _, body in [(0, m.group(2)) for m in FENCE.finditer(readme) if m.group(1) == "bash"]
+                  for line in body.splitlines() if "pytest" in line]
+    ci = (ROOT / ".ci" / "run").read_text().strip().splitlines()
+    assert ci[-1] == command and "-n 2" in command  # the suite runs in parallel (pytest-xdist, a test dependency)
