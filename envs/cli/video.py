@@ -179,13 +179,15 @@ def _palette_image() -> Any:
 
 
 class GifStream:
-    """A looping GIF written frame by frame to ``tmp`` (Pillow's GIF header and frame encoders): one frame in memory."""
+    """A looping GIF written frame by frame to ``tmp`` (Pillow's GIF header and frame encoders), each frame after the
+    first as the rectangle that changed: the last frame is all it holds."""
 
     def __init__(self, tmp: Path, fps: int, what: str = "--video", shown: Path | None = None):
         self.tmp, self.what, self.shown = Path(tmp), what, Path(shown or tmp)
         self.duration = max(20, round(1000 / fps))
         self._pal = _palette_image()
         self._f: Any = None
+        self._prev: np.ndarray | None = None  # the last frame: the only one held
         self.frames = 0
 
     def _image(self, frame: np.ndarray) -> Any:
@@ -196,17 +198,29 @@ class GifStream:
         return im
 
     def write(self, frame: np.ndarray) -> None:
+        """Append one frame: after the first, only the rectangle that changed (drawn over the last frame)."""
         from PIL import GifImagePlugin
 
-        im = self._image(frame)
+        offset = (0, 0)
+        part = frame
+        if self._prev is not None:
+            changed = frame != self._prev
+            rows, cols = np.flatnonzero(changed.any(axis=1)), np.flatnonzero(changed.any(axis=0))
+            if len(rows):
+                part = frame[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
+                offset = (int(cols[0]), int(rows[0]))
+            else:  # nothing moved: one unchanged pixel keeps the frame's time
+                part = frame[:1, :1]
+        im = self._image(np.ascontiguousarray(part))
         with _writing(self.what, self.shown):
             if self._f is None:
                 self._f = open(self.tmp, "wb")  # noqa: SIM115  (closed in close())
                 header, _ = GifImagePlugin.getheader(im, None, {"loop": 0, "duration": self.duration, "optimize": False})
                 for chunk in header:
                     self._f.write(chunk)
-            for chunk in GifImagePlugin.getdata(im, duration=self.duration, disposal=1):
+            for chunk in GifImagePlugin.getdata(im, offset, duration=self.duration, disposal=1):
                 self._f.write(chunk)
+        self._prev = frame
         self.frames += 1
 
     def close(self) -> None:
