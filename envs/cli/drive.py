@@ -160,7 +160,7 @@ def _terminate_cleanly() -> Iterator[None]:
         signal.signal(signal.SIGTERM, old)
 
 
-def _drive(args: argparse.Namespace, spec: Any, case: MapCase, seed: int, env_kwargs: dict[str, Any], stuck: float,
+def _drive(spec: Any, case: MapCase, seed: int, env_kwargs: dict[str, Any], stuck: float,
            driver: Any, recorder: FrameRecorder | None) -> RolloutRecord:
     """The run: evaluate's rollout, watched by the recorder (it takes frames, it does not drive)."""
     kw = env_kwargs if recorder is None else {**env_kwargs, **recorder.env_kwargs}
@@ -212,7 +212,7 @@ def run(args: argparse.Namespace) -> int:
             sink = GifStream(tmp, fps, shown=video) if encoder == "pillow" else Mp4Stream(tmp, fps, encoder, shown=video)
             recorder = recorder_for([sink] + ([WindowSink(fps)] if window else []))
             try:
-                rec = _drive(args, spec, case, seed, env_kwargs, stuck, driver, recorder)
+                rec = _drive(spec, case, seed, env_kwargs, stuck, driver, recorder)
             except BaseException:
                 recorder.abort()
                 raise
@@ -229,7 +229,7 @@ def run(args: argparse.Namespace) -> int:
         assert rec is not None
     else:
         recorder = recorder_for([WindowSink(fps)]) if window else None
-        rec = _drive(args, spec, case, seed, env_kwargs, stuck, driver, recorder)
+        rec = _drive(spec, case, seed, env_kwargs, stuck, driver, recorder)
         if recorder is not None:
             recorder.close()
     row = rec.to_row()
