@@ -32,6 +32,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from script_paths import add_docs, figure_path  # noqa: E402
 
 from agv_aco.core.grid import GridMap  # noqa: E402
 from agv_aco.maps.generate import random_map  # noqa: E402
@@ -192,7 +193,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-warehouse", action="store_true")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="results/evaluate/footprint", help="folder of the per-footprint CSVs and the table")
-    ap.add_argument("--figure", default="docs/images/eval_footprint.png")
+    ap.add_argument("--figure", default=None, help="default docs/images/eval_footprint.png with --docs, else in --out")
+    add_docs(ap)
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
     widths = [float(w) for w in args.widths.split(",")]
@@ -201,6 +203,8 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_warehouse:
         cases += warehouse_cases()
     out = Path(args.out)
+    args.figure = figure_path(args.figure, args.docs, "eval_footprint.png", "evaluate/footprint") \
+        if args.figure or args.docs else out / "eval_footprint.png"
     out.mkdir(parents=True, exist_ok=True)
     if args.turn_costs:
         return turn_cost_study(cases, args, out)
@@ -239,25 +243,25 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"footprint {tag}: {len(res.errors)} runs failed (not in the CSV); the first:\n{res.errors[0]}",
                       file=sys.stderr)
     wall = time.perf_counter() - t0
-    head = ("| aspect | W x L m | maps (safe path) | planner | planned | collision rate | clean success "
+    head = ("| aspect | L x W m | maps (safe path) | planner | planned | collision rate | clean success "
             "| clean where safe | length / optimum | turns | time to goal s |")
     lines = [head, "|---:|---|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
     for (aspect, w), row in table.items():
         if not row.get("maps"):
-            lines.append(f"| {aspect:g} | {w:g} x {aspect * w:.3g} | 0 | (fits at no start) | | | | | | | |")
+            lines.append(f"| {aspect:g} | {aspect * w:.3g} x {w:g} | 0 | (fits at no start) | | | | | | | |")
             continue
         for kind in KINDS:
             e = row[kind]
-            lines.append(f"| {aspect:g} | {w:g} x {aspect * w:.3g} | {row['maps']} ({row['exists']}) | `{kind}` | "
+            lines.append(f"| {aspect:g} | {aspect * w:.3g} x {w:g} | {row['maps']} ({row['exists']}) | `{kind}` | "
                          f"{_pct(e['planned'])} | {_ci(e['collision'])} | {_ci(e['clean'])} | {_ci(e['clean_safe'])} | "
                          f"{_mean(e['length_ratio'], 3)} | {_mean(e['turns'], 1)} | {_mean(e['time'], 1)} |")
     md = "\n".join(lines)
-    wh = ["| W x L m | planner | warehouse runs planned | collisions | clean |", "|---|---|---:|---:|---:|"]
+    wh = ["| L x W m | planner | warehouse runs planned | collisions | clean |", "|---|---|---:|---:|---:|"]
     for (aspect, w), row in table.items():
         if row.get("warehouse"):
             for kind in KINDS:
                 e = row[kind + ":wh"]
-                wh.append(f"| {w:g} x {aspect * w:.3g} | `{kind}` | {e['planned'].value * e['planned'].n:.0f}/"
+                wh.append(f"| {aspect * w:.3g} x {w:g} | `{kind}` | {e['planned'].value * e['planned'].n:.0f}/"
                           f"{e['planned'].n} | {e['collision'].value * e['collision'].n:.0f}/{e['collision'].n} | "
                           f"{e['clean'].value * e['clean'].n:.0f}/{e['clean'].n} |")
     note = (f"{args.maps} random 20x20 maps (density {args.density:g}, open 5x5 patches at start and goal) + "

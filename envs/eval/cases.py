@@ -109,8 +109,8 @@ def file_cases(paths: Iterable[str | os.PathLike], task: str = "corners", seed: 
         raise ValueError(f"task must be 'corners' or 'random', got {task!r}")
     out: list[MapCase] = []
     for p in paths:
+        grid = load_map(p)  # first: a missing or bad file is refused in the words of `plan` ("map file not found: ...")
         src = {"file": str(p), "file_sha256": sha256_file(p)}
-        grid = load_map(p)
         try:
             if tasks is not None:
                 out += task_cases(grid, Path(p).stem, tasks, seed, src)
