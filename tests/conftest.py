@@ -8,6 +8,7 @@ laid out like ``../shared/benchmarks`` (``classic-aco-20x20.map``, ``movingai/ma
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -39,3 +40,13 @@ def pytest_make_collect_report(collector: pytest.Collector):
 def bench_dir() -> Path:
     """The committed MovingAI subset and the classic ACO map (tests/data/README.md lists the sources)."""
     return DATA
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _library_caches_in_pytest_temp(tmp_path_factory: pytest.TempPathFactory):
+    """Tests that call stable-baselines3's ``learn`` directly, and torch's import, would leave ``SB3-<date>`` and
+    ``torchinductor_<user>`` folders in the system temp folder: point both under pytest's temp folder instead."""
+    base = tmp_path_factory.getbasetemp()
+    for key, name in (("SB3_LOGDIR", "sb3-logs"), ("TORCHINDUCTOR_CACHE_DIR", "torchinductor")):
+        os.environ.setdefault(key, str(base / name))
+    yield

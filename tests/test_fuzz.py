@@ -303,3 +303,44 @@ def _clean_work():
     for p in WORK.iterdir():
         p.unlink()
     WORK.rmdir()
+
+
+# --- obstacle routes and scenario lengths (issue 20, items 21 and 26) ---------------------------------
+@FAST
+@given(route=st.lists(st.tuples(st.integers(-2, 9), st.integers(-2, 9)), min_size=1, max_size=6))
+def test_an_obstacle_route_is_refused_at_its_first_bad_cell_or_walked_on_free_cells(route):
+    from envs.dynamic import check_routes
+
+    bad = next((j for j, c in enumerate(route) if not (0 <= c[0] < 8 and 0 <= c[1] < 8) or GRID.occupancy[c]), None)
+    steps = all(abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 for a, b in zip(route[:-1], route[1:], strict=True))  # 4-nbr legs
+    try:
+        check_routes([route], GRID)
+    except ValueError as exc:
+        msg = str(exc)
+        assert "dynamic_obstacles['routes'][0]" in msg and "Traceback" not in msg
+        if bad is not None:
+            assert f"[0][{bad}] {tuple(route[bad])}" in msg
+        else:  # only a leg between two free cells may be refused, naming a blocked cell it crosses
+            assert not steps and "runs through blocked cell" in msg
+            hit = tuple(int(v) for v in re.search(r"blocked cell \((-?\d+), (-?\d+)\)", msg).groups())
+            assert GRID.occupancy[hit]
+        return
+    assert bad is None
+
+
+@FAST
+@given(length=st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from(["-1", "inf", "-0", "1e400"])))
+def test_a_scenario_length_is_read_exactly_when_finite_and_not_negative(length):
+    from agv_aco.maps import read_scenarios
+
+    text = repr(length) if isinstance(length, float) else length
+    path = WORK / "fuzz.scen"
+    path.write_text(f"version 1\n0\tm.map\t4\t4\t0\t0\t3\t3\t{text}\n")
+    value = float(text)
+    try:
+        rows = read_scenarios(path)
+    except ValueError as exc:
+        assert not (math.isfinite(value) and value >= 0), exc
+        assert f"{path}:2:" in str(exc) and text in str(exc)
+        return
+    assert math.isfinite(value) and value >= 0 and rows[0].optimal_length == value

@@ -110,6 +110,20 @@ def test_hostile_evaluate_input_is_one_line_exit_2_before_anything_is_written(fi
     assert time.perf_counter() - t0 < 60  # an unreachable Ray is refused, not waited for
 
 
+def test_a_missing_ray_is_refused_before_anything_is_written(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray raises ImportError, as where it is not installed
+    rc, _, err = _run(capsys, BASE + ["--maps", "1", "--size", "8", "--backend", "ray", "--out",
+                                      str(tmp_path / "out" / "runs.csv")])
+    assert rc == 2 and "Ray is not installed" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("name,extra", [("onefree.txt", ["--task", "random"]), ("one.txt", [])])
+def test_drive_refuses_a_task_that_starts_on_its_goal(files, capsys, name, extra):
+    rc, out, err = _run(capsys, ["drive", str(files / name), *extra])
+    assert rc == 2 and name in err and "1 free cell" in err and len(err.strip().splitlines()) == 1, err
+
+
 # --- tasks (item 19) ---------------------------------------------------------------------------------
 @pytest.mark.parametrize("rows", [["0"], ["1110", "1011", "1111"]], ids=["1x1", "one-free-cell"])
 def test_a_map_without_two_connected_free_cells_gives_no_task(rows):
@@ -201,6 +215,21 @@ def test_footprint_body_plans_for_the_driven_size(files, tmp_path, capsys):
     assert specs["astar:footprint=body"]["config"]["footprint"] == [0.9, 0.6]
     assert "warning: spec 'astar:footprint=0.5x0.3' plans for a 0.5 x 0.3 m footprint" in err
     assert "footprint=body'" not in err.split("warning")[-1]
+
+
+def test_a_parsed_body_spec_plans_for_the_body_each_run_drives(monkeypatch):
+    """drive hands rollout a parsed spec: footprint=body must still mean the run's --footprint, not the default."""
+    from envs.eval import rollout as rollout_mod
+
+    seen = []
+    real = rollout_mod.plan
+    monkeypatch.setattr(rollout_mod, "plan", lambda *a, **kw: seen.append(kw.get("footprint")) or real(*a, **kw))
+    grid = GridMap(np.zeros((8, 8), dtype=bool))
+    es = parse_eval_spec("astar:footprint=body")  # resolved for the default body
+    rollout_mod.rollout(grid, (3, 3), (6, 6), es, 0, env_kwargs={"footprint": (0.9, 0.6), "time_limit": 5.0})
+    rollout_mod.rollout(grid, (3, 3), (6, 6), "astar:footprint=body", 0, env_kwargs={"footprint": (0.8, 0.5),
+                                                                                   "time_limit": 5.0})
+    assert seen == [(0.9, 0.6), (0.8, 0.5)]
 
 
 # --- the manifest's status and the summary (item 23) -------------------------------------------------
@@ -316,7 +345,8 @@ def test_training_leaves_nothing_in_the_temp_folder(tmp_path, monkeypatch):
     train(_tiny(), tmp_path / "m.zip")
     assert (tmp_path / "m.zip").is_file() and not list(tmp.iterdir())
     env = dict(os.environ, PYTHONPATH=str(ROOT), TMPDIR=str(tmp))
-    env.pop("SB3_LOGDIR", None)
+    for key in ("SB3_LOGDIR", "TORCHINDUCTOR_CACHE_DIR"):  # (the suite points both under pytest's temp folder)
+        env.pop(key, None)
     r = subprocess.run([sys.executable, "-m", "envs.cli", "train", "--timesteps", "64", "--n-envs", "1", "--n-steps",
                         "64", "--batch-size", "64", "--eval-freq", "0", "--out", "c.zip", "--quiet"], cwd=tmp_path,
                        env=env, capture_output=True, text=True, timeout=300)
@@ -325,8 +355,11 @@ def test_training_leaves_nothing_in_the_temp_folder(tmp_path, monkeypatch):
 
 
 def test_an_interrupted_overwrite_keeps_the_old_model_set(tmp_path, monkeypatch):
+    import importlib
+
     from envs.rl import load_driver, train
-    from envs.rl import train as train_mod
+
+    train_mod = importlib.import_module("envs.rl.train")  # the module (envs.rl.train is also the function's name)
 
     out = tmp_path / "m.zip"
     train(_tiny(), out)

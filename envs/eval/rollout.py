@@ -170,7 +170,9 @@ def rollout(grid: GridMap, start: Cell, goal: Cell, spec: str | EvalSpec, seed: 
     """
     t_wall = time.perf_counter()
     kw = dict(env_kwargs or {})
-    es = spec if isinstance(spec, EvalSpec) else parse_eval_spec(spec, kw.get("footprint"))  # footprint=body: this body
+    es = spec if isinstance(spec, EvalSpec) else parse_eval_spec(spec, kw.get("footprint"))
+    if es.body and es.options.get("footprint") != body_size(kw.get("footprint")):
+        es = parse_eval_spec(es.text, kw.get("footprint"))  # footprint=body plans for the body this run drives
     start, goal = grid.check_cell(start, "start"), grid.check_cell(goal, "goal")
     rec = RolloutRecord(map_id=map_id, planner=es.text, seed=int(seed), start=_fmt_cell(start), goal=_fmt_cell(goal))
     if driver is None and es.kind == "driver":

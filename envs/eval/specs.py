@@ -31,6 +31,7 @@ class EvalSpec:
     options: dict[str, Any] = field(default_factory=dict)
     arg: str = ""
     local: LocalConfig | None = None  # a planner spec's local planner (local=..., replan=..., dwa_*, window_*)
+    body: bool = False  # footprint=body: ``options["footprint"]`` is the driven body it was resolved for
 
 
 _OPTION = re.compile(r"^[A-Za-z_]\w*=")
@@ -69,12 +70,14 @@ def parse_eval_spec(spec: str, body: Any = None) -> EvalSpec:
         info = planner_info(name)
         try:
             texts, local = split_local(parse_options(rest))
+            for_body = str(texts.get("footprint", "")).strip().lower() == BODY
             texts = _resolve_body(texts, body)
             opts = info.parse(texts)
             info.configure(opts)
         except ValueError as exc:
             raise ValueError(f"bad spec {spec!r}: {exc}") from None
-        return EvalSpec(text, "planner", name, opts, local=local if local is not None and local.active else None)
+        return EvalSpec(text, "planner", name, opts, local=local if local is not None and local.active else None,
+                        body=for_body)
     if driver_factory(name) is not None:
         n_arg = 0
         while n_arg < len(rest) and not _OPTION.match(rest[n_arg]):

@@ -13,7 +13,13 @@ is the evaluation's, so a model trained among 4 moving obstacles can be run in s
 
 from __future__ import annotations
 
+import contextlib
+import getpass
 import json
+import os
+import re
+import sys
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -167,8 +173,34 @@ def register_driver_kinds() -> None:
     register_driver_kind("sac", sac_driver_factory)
 
 
+def import_torch() -> None:
+    """Import torch with ``torch._dynamo`` (which the optimisers import), removing the empty ``torchinductor_<user>``
+    folder that this import makes in the system temp folder (nothing here compiles), so no run leaves it behind."""
+    if "torch._dynamo" in sys.modules:
+        return
+    given = os.environ.get("TORCHINDUCTOR_CACHE_DIR")
+    try:
+        user = re.sub(r'[\\/:*?"<>|]', "_", getpass.getuser())
+    except (KeyError, OSError):
+        user = f"uid_{os.getuid()}"
+    folder = Path(given or Path(tempfile.gettempdir()) / f"torchinductor_{user}")  # torch's default_cache_dir()
+    existed = folder.exists()  # (importing torch._inductor to ask it would already make the folder)
+    import torch._dynamo  # noqa: F401
+
+    if existed:
+        return
+    for sub in sorted((p for p in folder.rglob("*") if p.is_dir()), key=lambda p: len(p.parts), reverse=True):
+        with contextlib.suppress(OSError):
+            sub.rmdir()
+    with contextlib.suppress(OSError):
+        folder.rmdir()
+    if given is None and not folder.exists():
+        os.environ.pop("TORCHINDUCTOR_CACHE_DIR", None)  # torch sets it on import; child processes would inherit it
+
+
 def set_torch_threads(n: int) -> None:
     """``torch.set_num_threads(n)`` (1 is several times faster than 2 on the project's 2-core machines)."""
+    import_torch()
     import torch
 
     if torch.get_num_threads() != n:
