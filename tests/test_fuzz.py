@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import re
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +30,7 @@ GRID = GridMap(np.array([[c == "#" for c in row] for row in
                          ["........", ".##.....", "........", "...#....", "...#....", "........", ".....##.", "........"]]))
 FREE = (0, 0)
 GOAL = (7, 7)
-WORK = Path(tempfile.mkdtemp(prefix="agv-fuzz-"))
+WORK = Path("unset")  # the module's folder under pytest's temp folder, set by _work (none in the system temp folder)
 
 # --- map text ----------------------------------------------------------------------------------------
 MOVINGAI_CHARS = ".GS@OTW"
@@ -298,11 +297,10 @@ def test_env_config_is_built_or_refused_naming_an_argument(kwargs):
 
 
 @pytest.fixture(scope="module", autouse=True)
-def _clean_work():
+def _work(tmp_path_factory):
+    global WORK
+    WORK = tmp_path_factory.mktemp("fuzz")
     yield
-    for p in WORK.iterdir():
-        p.unlink()
-    WORK.rmdir()
 
 
 # --- obstacle routes and scenario lengths (issue 20, items 21 and 26) ---------------------------------
