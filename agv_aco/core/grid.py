@@ -52,11 +52,16 @@ def direction_label(d_row: int, d_col: int) -> int:
 
 @dataclass(frozen=True, eq=False)
 class GridMap:
-    """An immutable H x W occupancy grid (True = obstacle) with cell width ``cell_size``."""
+    """An immutable H x W occupancy grid (True = obstacle) with cell width ``cell_size``.
+
+    ``origin`` ``(x, y, yaw)`` places the map in a world frame (a ROS map's origin: the lower-left corner
+    of the lower-left cell, in metres and radians); it moves poses (:mod:`agv_aco.core.poses`), not cells.
+    """
 
     occupancy: np.ndarray
     cell_size: float = 1.0
     name: str = ""
+    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
     _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -73,6 +78,9 @@ class GridMap:
         object.__setattr__(self, "cell_size", check_real("cell_size", self.cell_size, 1e-6, 1e6))
         if not isinstance(self.name, str):
             raise ValueError(f"name must be a string, got {self.name!r}")
+        if len(tuple(self.origin)) != 3:
+            raise ValueError(f"origin must be (x, y, yaw), got {self.origin!r}")
+        object.__setattr__(self, "origin", tuple(check_real(f"origin[{i}]", v) for i, v in enumerate(self.origin)))
 
     def cached(self, key: tuple, make: Callable[[], Any]) -> Any:
         """A value derived from this (immutable) map, made once per ``key`` (move matrices, neighbour tables)."""
@@ -176,4 +184,4 @@ class GridMap:
         return int(cell[0] + dr), int(cell[1] + dc)
 
     def with_occupancy(self, occupancy: np.ndarray, name: str | None = None) -> GridMap:
-        return GridMap(occupancy, self.cell_size, self.name if name is None else name)
+        return GridMap(occupancy, self.cell_size, self.name if name is None else name, self.origin)

@@ -17,20 +17,12 @@ from pathlib import Path
 import numpy as np
 
 from agv_aco.core.grid import GridMap
+from agv_aco.maps.errors import MapFormatError
 from agv_aco.validate import MAX_INPUT_BYTES, input_file
 
 _SEPARATORS = re.compile(r"[ \t,]+")
 PASSABLE = frozenset(".GS")
 BLOCKED = frozenset("@OTW")
-
-
-class MapFormatError(ValueError):
-    """A map or scenario file that does not parse; the message names the file, line and expectation."""
-
-    def __init__(self, path: str | os.PathLike, line: int | None, message: str):
-        self.path, self.line = str(path), line
-        where = f"{path}:{line}" if line is not None else f"{path}"
-        super().__init__(f"{where}: {message}")
 
 
 def read_lines(path: str | os.PathLike, what: str = "map file", max_bytes: int | None = MAX_INPUT_BYTES) -> list[str]:
@@ -132,7 +124,12 @@ def read_text_map(path: str | os.PathLike, cell_size: float = 1.0) -> GridMap:
 
 
 def load_map(path: str | os.PathLike, cell_size: float = 1.0) -> GridMap:
-    """Read a map file, MovingAI ``.map`` or plain 0/1 text, by its content."""
+    """Read a map file: a ROS map_server ``.yaml`` (its resolution is the cell size), else MovingAI ``.map`` or 0/1
+    text by content."""
+    from agv_aco.maps import ros
+
+    if ros.is_ros_yaml(path):
+        return ros.load_ros_map(path)
     lines = read_lines(path)
     first = next((ln.strip() for ln in lines if ln.strip()), "")
     if first.lower().startswith("type") or str(path).endswith(".map"):
@@ -154,5 +151,10 @@ def write_text_map(grid: GridMap, path: str | os.PathLike) -> None:
 
 
 def save_map(grid: GridMap, path: str | os.PathLike) -> None:
-    """Write by extension: ``.map`` as MovingAI, anything else as 0/1 text."""
+    """Write by extension: ``.yaml``/``.yml`` as a ROS map_server map (+ PGM), ``.map`` as MovingAI, else 0/1 text."""
+    from agv_aco.maps import ros
+
+    if ros.is_ros_yaml(path):
+        ros.write_ros_map(grid, path)
+        return
     (write_movingai_map if str(path).endswith(".map") else write_text_map)(grid, path)

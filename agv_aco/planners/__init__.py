@@ -6,6 +6,7 @@ from agv_aco.planners.aco.colony import run_aco
 from agv_aco.planners.aco.config import ABLATION_VARIANTS, BASIC, IMPROVED, AcoConfig
 from agv_aco.planners.aco.plus import PLUS, run_aco_plus
 from agv_aco.planners.astar import SearchConfig, astar, dijkstra
+from agv_aco.planners.kinematic.planner import HybridConfig, LatticeConfig, run_hybrid, run_lattice
 from agv_aco.planners.registry import (
     PlannerInfo,
     parse_planner_spec,
@@ -30,6 +31,10 @@ register_planner("aco-improved-literal", run_aco, dataclasses.replace(IMPROVED, 
 register_planner("aco-plus", run_aco_plus, PLUS, seeded=True,
                  description="the project's ACO for large and maze-like maps (not the paper's): progress heuristic, "
                              "backtracking, corridor local search, MAX-MIN schedule, restarts")
+register_planner("lattice", run_lattice, LatticeConfig(),
+                 description="differential drive over (x, y, heading): straight, arcs, rotation in place (docs/kinematic.md)")
+register_planner("hybrid-astar", run_hybrid, HybridConfig(),
+                 description="car-like hybrid A* over (x, y, heading): Dubins, or Reeds-Shepp with reverse=true")
 for _name, _changes in ABLATION_VARIANTS.items():
     register_planner(_name, run_aco, dataclasses.replace(BASIC, **_changes), seeded=True,
                      description=f"ablation: basic ACO with {_changes}")

@@ -34,6 +34,16 @@ class PlanResult:
     #: the AGV has leaving each path cell (the last: arriving), and the indices of the cells where it turns in place
     headings: list[int] | None = None
     turn_points: list[int] | None = None
+    #: kinematic plans only (lattice, hybrid-astar): the (N, 3) poses (x, y, yaw) of the continuous motion in the
+    #: grid frame (:mod:`agv_aco.core.poses`), and per pose +1 driving forward, -1 reversing, 0 turning in place
+    motion: np.ndarray | None = None
+    directions: np.ndarray | None = None
+
+    def poses(self, grid: GridMap) -> np.ndarray:
+        """(N, 3) poses ``(x, y, yaw)`` in ``grid``'s map frame (metres, radians): the footprint's centre and heading."""
+        from agv_aco.core.poses import plan_poses
+
+        return plan_poses(grid, self)
 
     def to_dict(self, include_history: bool = False) -> dict[str, Any]:
         """JSON-ready dict (numpy values turned into Python ones)."""

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 
 from agv_aco.core.grid import Cell
+from agv_aco.core.poses import check_path_file, world_to_cell, write_nav_path
 from agv_aco.maps import default_task, resolve_map
-from agv_aco.planners import plan, planner_info, planner_names, warm_up
+from agv_aco.planners import parse_planner_spec, plan, planner_info, planner_names, warm_up
 from agv_aco.plotting import plot_paths
 from agv_aco.specs import parse_options
 from agv_aco.validate import output_file
@@ -25,6 +27,20 @@ def parse_cell(text: str) -> Cell:
         return int(parts[0]), int(parts[1])
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected integers ROW,COL, got {text!r}") from None
+
+
+def parse_xy(text: str) -> tuple[float, float]:
+    """``"1.5,-2"`` -> ``(1.5, -2.0)`` (metres in the map frame)."""
+    parts = text.replace(" ", "").split(",")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        x, y = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a point X,Y in metres, got {text!r}") from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise argparse.ArgumentTypeError(f"expected finite metres X,Y, got {text!r}")
+    return x, y
 
 
 def seed_arg(text: str) -> int:
@@ -50,6 +66,11 @@ def add_parser(sub) -> None:
     p.add_argument("map", metavar="MAP", help="map file, or 'default' for the built-in 20x20 map")
     p.add_argument("--start", type=parse_cell, help="start cell ROW,COL (default: top-left)")
     p.add_argument("--goal", type=parse_cell, help="goal cell ROW,COL (default: bottom-right)")
+    p.add_argument("--start-xy", type=parse_xy, metavar="X,Y", help="start in metres in the map frame (ROS maps: "
+                   "the YAML's origin applies); instead of --start")
+    p.add_argument("--goal-xy", type=parse_xy, metavar="X,Y", help="goal in metres in the map frame; instead of --goal")
+    p.add_argument("--path-out", metavar="FILE.json|yaml", help="write the path as a nav_msgs/Path (frame 'map', "
+                   "poses with quaternions)")
     p.add_argument("--planner", default="astar", help=f"planner name (default astar); one of: {', '.join(planner_names())}")
     p.add_argument("--seed", type=seed_arg, default=None, help="seed for randomised planners")
     p.add_argument("-o", "--option", action="append", default=[], metavar="KEY=VALUE",
@@ -65,11 +86,21 @@ def add_parser(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     """Plan, print the result (text or JSON), plot it if asked; exit 0 with a path, 1 without."""
     plot = output_file(args.plot, "--plot", suffix=FIGURE_SUFFIXES) if args.plot else None
+    if args.path_out:
+        check_path_file(args.path_out)
+    if ":" in args.planner:  # a spec, NAME:KEY=VALUE:... as evaluate takes; -o options come on top
+        args.planner, spec_options = parse_planner_spec(args.planner)
+    else:
+        spec_options = {}
     info = planner_info(args.planner)
-    options = info.parse(parse_options(args.option))
+    options = {**spec_options, **info.parse(parse_options(args.option))}
     grid = resolve_map(args.map)
     d_start, d_goal = default_task(grid)
-    start, goal = args.start or d_start, args.goal or d_goal
+    for cell, xy, name in ((args.start, args.start_xy, "start"), (args.goal, args.goal_xy, "goal")):
+        if cell is not None and xy is not None:
+            raise ValueError(f"give --{name} or --{name}-xy, not both")
+    start = world_to_cell(grid, *args.start_xy, what=f"--start-xy on {args.map}") if args.start_xy else args.start or d_start
+    goal = world_to_cell(grid, *args.goal_xy, what=f"--goal-xy on {args.map}") if args.goal_xy else args.goal or d_goal
     if not args.cold:
         warm_up(args.planner, **options)
     result = plan(grid, start, goal, planner=args.planner, seed=args.seed, **options)
@@ -78,8 +109,13 @@ def run(args: argparse.Namespace) -> int:
         title = f"{args.planner}: length {result.length:.3f}, {result.turns} turns" if result.success else \
             f"{args.planner}: no path"
         plot_paths(grid, {args.planner: result.path}, start, goal, title=title, out=plot)
+    poses = result.poses(grid) if result.success else None
+    if args.path_out and poses is not None:
+        write_nav_path(args.path_out, poses)
     if args.json:
-        print(json.dumps(result.to_dict()))
+        out = result.to_dict()
+        out["poses"] = [[float(v) for v in p] for p in poses] if poses is not None else []
+        print(json.dumps(out))
     elif result.success:
         print(f"{args.planner}: length {result.length:.4f}, {result.turns} turns, {len(result.path)} cells, "
               f"{result.stats['time_s'] * 1000:.2f} ms ({result.stats['timing']})")

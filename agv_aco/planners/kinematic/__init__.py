@@ -1,0 +1,1 @@
+"""Kinematic planners over (x, y, heading): curves (Dubins, Reeds-Shepp), footprint collision, the search, smoothing."""
