@@ -100,7 +100,7 @@ def search_cell(config: Any, grid: GridMap) -> float:
 
 def slack(config: Any, grid: GridMap) -> float:
     """Half the largest footprint-point displacement between two checked samples (m)."""
-    return config.slack if config.slack > 0 else min(0.01, grid.cell_size / 8)
+    return config.slack if config.slack > 0 else min(0.02, grid.cell_size / 4)
 
 
 def n_states(config: Any, grid: GridMap) -> int:
@@ -195,15 +195,20 @@ def run_kinematic(grid: GridMap, start: Cell, goal: Cell, config: Any, car: bool
         return _fail(planner, f"the footprint at the goal {goal} is blocked at every heading: "
                               f"{_block_text(grid, cm, v, gx, gy, 0.0)}", stats)
     # cells a footprint centre can be in: not certainly blocked (its inscribed disc clear somewhere in the cell)
+    # on the search cells: a search cell is passable when one of its map cells is
     passable = (cm.upper + cm.cell_size * math.sqrt(0.5)) >= v.b + v.true_margin
-    gj, gi = int(gy / cm.cell_size), int(gx / cm.cell_size)
-    h2d = obstacle_heuristic(passable, cm.cell_size, gj, gi)
+    f = round(key / cm.cell_size)
+    ph, pw = -(-passable.shape[0] // f) * f, -(-passable.shape[1] // f) * f
+    padded = np.zeros((ph, pw), dtype=bool)
+    padded[: passable.shape[0], : passable.shape[1]] = passable
+    coarse = padded.reshape(ph // f, f, pw // f, f).any(axis=(1, 3))
+    h2d = obstacle_heuristic(coarse, key, int(gy / key), int(gx / key))
     analytic = ANALYTIC_RS if (car and config.reverse) else ANALYTIC_DUBINS
     starts = np.array([[sx, sy, b] for b in start_bins], dtype=float)
     step_curve = 2 * sl * rmin / (rmin + v.circum)
     goal_pose = np.array([gx, gy, gyaw if gyaw is not None else 0.0])
     out = search(cm.up, cm.lower, cm.upper, cm.cell_size, v.a, v.b, v.circum, v.margin, key, n_bins, prims.samples,
-                 prims.counts, prims.end_bin, prims.cost, prims.direction, h2d, starts, goal_pose,
+                 prims.counts, prims.end_bin, prims.cost, prims.direction, prims.straight, prims.disc, h2d, key, starts, goal_pose,
                  -1 if gyaw is None else round(gyaw / dtheta) % n_bins, analytic, rmin, bool(car),
                  float(getattr(config, "change_penalty", 0.0)), step_curve, int(config.max_expansions))
     status, end, parent, prim, pose, g, expansions, ctypes, csegs = out
@@ -273,19 +278,29 @@ def _result(grid: GridMap, planner: str, nodes, segments, stats: dict) -> PlanRe
     dirs = [np.array([segments[0][1][0] if segments else 1])] + [s[1] for s in segments]
     poses = np.vstack(motion)
     directions = np.concatenate(dirs)
-    length = float(np.hypot(np.diff(poses[:, 0]), np.diff(poses[:, 1])).sum())
-    cells: list[Cell] = []
-    for x, y in poses[:, :2]:
-        c = _cell_of(grid, float(x), float(y))
-        if not cells or cells[-1] != c:
-            cells.append(c)
-    headings = [direction_label(b[0] - a[0], b[1] - a[1]) - 1 for a, b in zip(cells[:-1], cells[1:], strict=True)]
+    step = np.hypot(np.diff(poses[:, 0]), np.diff(poses[:, 1]))
+    length = float(step.sum())
+    rc = np.column_stack((grid.height - 1 - np.floor(poses[:, 1] / grid.cell_size),
+                          np.floor(poses[:, 0] / grid.cell_size))).astype(np.int64)
+    keep = np.ones(len(rc), dtype=bool)
+    keep[1:] = (rc[1:] != rc[:-1]).any(axis=1)
+    rc = rc[keep]
+    cells: list[Cell] = [(int(r), int(c)) for r, c in rc]
+    d = np.diff(rc, axis=0)
+    if len(d) and np.abs(d).max() > 1:
+        raise AssertionError("kinematic plan: consecutive samples more than one cell apart")
+    headings = _HEADING_OF[d[:, 0] + 1, d[:, 1] + 1].tolist() if len(d) else []
     headings.append(headings[-1] if headings else 0)
-    stats["reversing_m"] = float(np.hypot(np.diff(poses[:, 0]), np.diff(poses[:, 1]))[directions[1:] < 0].sum())
+    stats["reversing_m"] = float(step[directions[1:] < 0].sum())
     stats["rotations_in_place"] = int(np.sum((directions[1:] == 0) & (directions[:-1] != 0)))
     return PlanResult(True, cells, length, count_turns(cells), planner, stats=stats, headings=headings,
                       turn_points=[i for i in range(1, len(headings) - 1) if headings[i] != headings[i - 1]],
                       motion=poses, directions=directions)
+
+
+#: direction index (agv_aco.core.grid.DIRECTION_OFFSETS) of the step (d_row + 1, d_col + 1)
+_HEADING_OF = np.array([[direction_label(dr, dc) - 1 if (dr, dc) != (0, 0) else -1 for dc in (-1, 0, 1)]
+                        for dr in (-1, 0, 1)], dtype=np.int64)
 
 
 def run_lattice(grid: GridMap, start: Cell, goal: Cell, config: LatticeConfig, seed: Any = None) -> PlanResult:

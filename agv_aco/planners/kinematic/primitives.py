@@ -33,6 +33,10 @@ class Primitives:
     direction: np.ndarray
     names: tuple[str, ...]
     arc_radius: float
+    #: (B, K) the length of a straight primitive (its swept region is one rectangle, checked once), else 0
+    straight: np.ndarray
+    #: (B, K, 3) a disc (centre offset x, y and radius) holding the whole swept footprint: clear disc, clear primitive
+    disc: np.ndarray
 
 
 def _word(theta: float, kind: int, length: float, radius: float, step: float) -> np.ndarray:
@@ -60,6 +64,7 @@ def make_primitives(n_bins: int, key: float, min_radius: float, circumradius: fl
     rows: list[list[np.ndarray]] = []
     costs = np.zeros((n_bins, len(spec)))
     ends = np.zeros((n_bins, len(spec)), dtype=np.int64)
+    straight = np.zeros((n_bins, len(spec)))
     for b in range(n_bins):
         theta = b * dtheta
         row = []
@@ -69,6 +74,7 @@ def make_primitives(n_bins: int, key: float, min_radius: float, circumradius: fl
                 length = key / max(abs(math.cos(theta)), abs(math.sin(theta)))
                 pts = _word(theta, STRAIGHT, sign * length, 1.0, 2 * slack)
                 cost = length
+                straight[b, k] = length
             elif kind == NOP:  # rotation in place
                 n = max(1, math.ceil(circumradius * dtheta / (2 * slack)))
                 th = theta + turn * dtheta * np.arange(1, n + 1) / n
@@ -90,4 +96,10 @@ def make_primitives(n_bins: int, key: float, min_radius: float, circumradius: fl
             samples[b, k, : len(pts)] = pts
             counts[b, k] = len(pts)
     direction = np.array([s[2] for s in spec], dtype=np.int64)
-    return Primitives(samples, counts, ends, costs, direction, tuple(s[0] for s in spec), radius)
+    disc = np.zeros((n_bins, len(spec), 3))
+    for b, row in enumerate(rows):
+        for k, pts in enumerate(row):
+            xy = np.vstack(([0.0, 0.0], pts[:, :2]))
+            centre = 0.5 * (xy.min(axis=0) + xy.max(axis=0))
+            disc[b, k] = (centre[0], centre[1], np.hypot(*(xy - centre).T).max() + circumradius + 2 * slack)
+    return Primitives(samples, counts, ends, costs, direction, tuple(s[0] for s in spec), radius, straight, disc)

@@ -101,6 +101,17 @@ def _pop(keys, vals, size):
     return top_k, top_v, size
 
 
+@numba.njit(cache=True, inline="always")
+def _disc_clear(lower, l, x, y, r):
+    """True when the distance bounds say the disc of radius r at (x, y) is clear (False: unknown)."""
+    h, w = lower.shape
+    if x < 0.0 or y < 0.0 or x >= w * l or y >= h * l:
+        return False
+    i = int(x / l)
+    j = int(y / l)
+    return lower[j, i] - math.hypot(x - (i + 0.5) * l, y - (j + 0.5) * l) >= r
+
+
 @numba.njit(cache=True)
 def curve_clear(up, lower, upper, l, poses, a, b, radius, margin):
     """True when every pose of a sampled curve is clear."""
@@ -126,6 +137,7 @@ def _curve(mode, x, y, t, gx, gy, gt, rmin):
 
 @numba.njit(cache=True)
 def _heuristic(h2d, l, x, y, t, gx, gy, gt, analytic, rmin, curve_h):
+    """``h2d`` is on cells of ``l`` m (the search cells)."""
     h, w = h2d.shape
     i = min(w - 1, max(0, int(x / l)))
     j = min(h - 1, max(0, int(y / l)))
@@ -139,7 +151,7 @@ def _heuristic(h2d, l, x, y, t, gx, gy, gt, analytic, rmin, curve_h):
 
 @numba.njit(cache=True)
 def search(up, lower, upper, l, a, b, circum, margin, key, n_bins, samples, counts, end_bin, cost, direction,
-           h2d, starts, goal, goal_bin, analytic, rmin, curve_h, change_penalty, step_curve, max_expansions):
+           straight, disc, h2d, hkey, starts, goal, goal_bin, analytic, rmin, curve_h, change_penalty, step_curve, max_expansions):
     """Hybrid A*: returns (status, end state, parent, prim, poses, g, expansions, curve types, curve segments).
 
     ``starts`` (k, 3): x, y, bin; ``goal`` (x, y, yaw); ``goal_bin`` -1 when any heading will do (then the goal
@@ -169,7 +181,7 @@ def search(up, lower, upper, l, a, b, circum, margin, key, n_bins, samples, coun
             continue
         g[idx] = 0.0
         pose[idx, 0], pose[idx, 1] = x, y
-        hv = _heuristic(h2d, l, x, y, bb * dtheta, gx, gy, gt, analytic, rmin, curve_h)
+        hv = _heuristic(h2d, hkey, x, y, bb * dtheta, gx, gy, gt, analytic, rmin, curve_h)
         if np.isfinite(hv):
             keys, vals, size = _push(keys, vals, size, hv, idx)
     expansions = 0
@@ -204,7 +216,17 @@ def search(up, lower, upper, l, a, b, circum, margin, key, n_bins, samples, coun
         for k in range(samples.shape[1]):
             ok = True
             m = counts[bb, k]
-            for q in range(m):
+            if _disc_clear(lower, l, x + disc[bb, k, 0], y + disc[bb, k, 1], disc[bb, k, 2] + margin):
+                m_check = 0  # the disc around the whole sweep is clear (circumscribed-radius shortcut)
+            elif straight[bb, k] > 0.0:  # a straight move sweeps one rectangle, longer by the move: one exact check
+                ex, ey = samples[bb, k, m - 1, 0], samples[bb, k, m - 1, 1]
+                sa = a + 0.5 * straight[bb, k]
+                ok = pose_clear(up, lower, upper, l, x + 0.5 * ex, y + 0.5 * ey, math.cos(t), math.sin(t), sa, b,
+                                math.sqrt(sa * sa + b * b), margin)
+                m_check = 0
+            else:
+                m_check = m
+            for q in range(m_check):
                 px = x + samples[bb, k, q, 0]
                 py = y + samples[bb, k, q, 1]
                 pt = samples[bb, k, q, 2]
@@ -228,11 +250,9 @@ def search(up, lower, upper, l, a, b, circum, margin, key, n_bins, samples, coun
             parent[nidx] = idx
             prim[nidx] = k
             pose[nidx, 0], pose[nidx, 1] = nx, ny
-            if (goal_bin < 0 or nb == goal_bin) and int(nx / l) == gi and int(ny / l) == gj and \
-                    (goal_bin >= 0 or True):
-                if goal_bin < 0:
-                    return FOUND, nidx, parent, prim, pose, g, expansions, ctypes, csegs
-            hv = _heuristic(h2d, l, nx, ny, nb * dtheta, gx, gy, gt, analytic, rmin, curve_h)
+            if goal_bin < 0 and int(nx / l) == gi and int(ny / l) == gj:  # any heading: the goal cell is reached
+                return FOUND, nidx, parent, prim, pose, g, expansions, ctypes, csegs
+            hv = _heuristic(h2d, hkey, nx, ny, nb * dtheta, gx, gy, gt, analytic, rmin, curve_h)
             if np.isfinite(hv):
                 keys, vals, size = _push(keys, vals, size, ng + hv, nidx)
     return EXHAUSTED, -1, parent, prim, pose, g, expansions, ctypes, csegs

@@ -14,13 +14,7 @@ from agv_aco.planners.kinematic.collision import CollisionMap
 from agv_aco.planners.kinematic.curves import sample_word
 from agv_aco.planners.kinematic.search import _curve, curve_clear
 
-TRIES = 12
-
-
-def _cost(pts: np.ndarray, start, rotate_cost: float) -> float:
-    xy = np.vstack(([start[:2]], pts[:, :2]))
-    th = np.concatenate(([start[2]], pts[:, 2]))
-    return float(np.hypot(np.diff(xy[:, 0]), np.diff(xy[:, 1])).sum() + rotate_cost * np.abs(np.diff(th)).sum())
+TRIES = 8
 
 
 def smooth(cm: CollisionMap, v, nodes: list, segments: list, analytic: int, rmin: float, step: float,
@@ -29,7 +23,12 @@ def smooth(cm: CollisionMap, v, nodes: list, segments: list, analytic: int, rmin
     n = len(nodes)
     if n < 3:
         return nodes, segments
-    seg_cost = np.array([_cost(s[0], nodes[i], rotate_cost) for i, s in enumerate(segments)])
+    starts = np.array(nodes[:-1], dtype=float)
+    counts = np.array([len(s[0]) for s in segments])
+    pts = np.vstack([s[0] for s in segments])
+    prev = np.vstack([np.vstack((starts[i:i + 1], s[0][:-1])) for i, s in enumerate(segments)])
+    each = np.hypot(pts[:, 0] - prev[:, 0], pts[:, 1] - prev[:, 1]) + rotate_cost * np.abs(pts[:, 2] - prev[:, 2])
+    seg_cost = np.add.reduceat(each, np.concatenate(([0], np.cumsum(counts)[:-1])))
     prefix = np.concatenate(([0.0], np.cumsum(seg_cost)))
     out_nodes = [nodes[0]]
     out_segs = []
