@@ -121,5 +121,9 @@ def write_nav_path(path: str | os.PathLike, poses: np.ndarray, frame_id: str = "
     else:
         import yaml
 
-        text = yaml.safe_dump(msg, sort_keys=False)
+        class _NoAliases(yaml.SafeDumper):
+            def ignore_aliases(self, data: Any) -> bool:
+                return True
+
+        text = yaml.dump(msg, Dumper=_NoAliases, sort_keys=False)
     write_text_atomic(path, text)

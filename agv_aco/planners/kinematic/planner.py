@@ -149,9 +149,13 @@ def _cell_of(grid: GridMap, x: float, y: float) -> Cell:
 
 
 def _block_text(grid: GridMap, cm: CollisionMap, v: Vehicle, x: float, y: float, yaw: float) -> str:
+    c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
+    ex, ey = v.a * c + v.b * s, v.a * s + v.b * c
+    w, h = grid.width * grid.cell_size, grid.height * grid.cell_size
+    edge = min(x - ex, y - ey, w - x - ex, h - y - ey)
     j, i, d = nearest_block(cm.up, cm.cell_size, x, y, math.cos(yaw), math.sin(yaw), v.a, v.b, v.true_margin)
-    if j < 0 or not np.isfinite(d):
-        return "the map edge"
+    if j < 0 or not np.isfinite(d) or edge < min(d, v.true_margin):
+        return f"the map edge ({max(edge, 0.0):.3f} m from the footprint)"
     return f"obstacle cell {(grid.height - 1 - int(j), int(i))} ({d:.3f} m from the footprint)"
 
 
@@ -208,7 +212,8 @@ def run_kinematic(grid: GridMap, start: Cell, goal: Cell, config: Any, car: bool
     step_curve = 2 * sl * rmin / (rmin + v.circum)
     goal_pose = np.array([gx, gy, gyaw if gyaw is not None else 0.0])
     out = search(cm.up, cm.lower, cm.upper, cm.cell_size, v.a, v.b, v.circum, v.margin, key, n_bins, prims.samples,
-                 prims.counts, prims.end_bin, prims.cost, prims.direction, prims.straight, prims.disc, h2d, key, starts, goal_pose,
+                 prims.counts, prims.end_bin, prims.cost, prims.direction, prims.straight, prims.disc, h2d, key, starts,
+                 goal_pose,
                  -1 if gyaw is None else round(gyaw / dtheta) % n_bins, analytic, rmin, bool(car),
                  float(getattr(config, "change_penalty", 0.0)), step_curve, int(config.max_expansions))
     status, end, parent, prim, pose, g, expansions, ctypes, csegs = out

@@ -151,7 +151,8 @@ def _heuristic(h2d, l, x, y, t, gx, gy, gt, analytic, rmin, curve_h):
 
 @numba.njit(cache=True)
 def search(up, lower, upper, l, a, b, circum, margin, key, n_bins, samples, counts, end_bin, cost, direction,
-           straight, disc, h2d, hkey, starts, goal, goal_bin, analytic, rmin, curve_h, change_penalty, step_curve, max_expansions):
+           straight, disc, h2d, hkey, starts, goal, goal_bin, analytic, rmin, curve_h, change_penalty, step_curve,
+           max_expansions):
     """Hybrid A*: returns (status, end state, parent, prim, poses, g, expansions, curve types, curve segments).
 
     ``starts`` (k, 3): x, y, bin; ``goal`` (x, y, yaw); ``goal_bin`` -1 when any heading will do (then the goal
