@@ -65,7 +65,7 @@ def test_point_planner_poses_follow_the_cells(ros_map, capsys):
 ])
 def test_bad_metres_and_path_files_exit_2(ros_map, capsys, argv, needle):
     code, _, err = run(capsys, "plan", str(ros_map), *argv)
-    assert code == 2 and needle in err and len(err.strip().splitlines()) <= 2
+    assert code == 2 and needle in err and sum("error" in line for line in err.splitlines()) == 1 and "Traceback" not in err
 
 
 def test_bad_yaml_exits_2_naming_file_and_field(ros_map, capsys):

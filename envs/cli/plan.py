@@ -66,8 +66,9 @@ def add_parser(sub) -> None:
     p.add_argument("map", metavar="MAP", help="map file, or 'default' for the built-in 20x20 map")
     p.add_argument("--start", type=parse_cell, help="start cell ROW,COL (default: top-left)")
     p.add_argument("--goal", type=parse_cell, help="goal cell ROW,COL (default: bottom-right)")
-    p.add_argument("--start-xy", type=parse_xy, metavar="X,Y", help="start in metres in the map frame (a negative X: --start-xy=-1.5,2; ROS maps: "
-                   "the YAML's origin applies); instead of --start")
+    p.add_argument("--start-xy", type=parse_xy, metavar="X,Y",
+                   help="start in metres in the map frame (a negative X: --start-xy=-1.5,2; ROS maps: the YAML's origin "
+                        "applies); instead of --start")
     p.add_argument("--goal-xy", type=parse_xy, metavar="X,Y", help="goal in metres in the map frame; instead of --goal")
     p.add_argument("--path-out", metavar="FILE.json|yaml", help="write the path as a nav_msgs/Path (frame 'map', "
                    "poses with quaternions)")
