@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from agv_aco.planners.astar import _heap_pop, _push_growing
+from agv_aco.planners.heap import heap_pop, push_growing
 
 FREE, BLOCKED, RESTING = -1, -2, -3
 #: among paths of equal arrival time, fewer moves first (waiting beats stepping back and forth): the moves count
@@ -109,7 +109,7 @@ def _search(succ, cell_of, hn, start, goal, occ, rest, last_seen, eblock, t_cap,
     goal_cell = cell_of[goal]
     n_blk = eblock.shape[0]
     while size > 0:
-        s, size = _heap_pop(keys, vals, size)
+        s, size = heap_pop(keys, vals, size)
         if g[s] < 0:  # closed (g is negated on closing)
             continue
         t = g[s]
@@ -143,7 +143,7 @@ def _search(succ, cell_of, hn, start, goal, occ, rest, last_seen, eblock, t_cap,
             mv[s2] = nm
             parent[s2] = s
             f = float(tn + hn[m]) + MOVE_TIE * float(nm + hn[m])
-            keys, vals, size = _push_growing(keys, vals, size, f, float(tn), s2)
+            keys, vals, size = push_growing(keys, vals, size, f, float(tn), s2)
     if found < 0:
         return np.empty(0, dtype=np.int64), expanded
     length = -g[found]  # t + 1

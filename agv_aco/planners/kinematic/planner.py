@@ -30,12 +30,12 @@ from agv_aco.planners.kinematic.search import (
 )
 from agv_aco.planners.kinematic.smoother import smooth
 from agv_aco.planners.result import PlanResult
-from agv_aco.validate import Bool, Int, Optional, Pair, Real, check_fields, option
+from agv_aco.validate import Bool, Int, Maybe, Pair, Real, check_fields, option
 
 #: most (search cell x heading) states a query may allocate (about 41 bytes each)
 MAX_STATES = 40_000_000
 FOOTPRINT = Pair(Real(0.01, 100.0), "a (length, width) pair")
-HEADING = Optional(Real(-360.0, 360.0))
+HEADING = Maybe(Real(-360.0, 360.0))
 
 
 def _check_bins(cfg: Any) -> None:
