@@ -5,7 +5,7 @@
 every random choice from the env's ``np_random`` (a random map, a ``"random"`` cell, a sampled
 scenario, a seeded planner's seed), in the order the env has always drawn them. The task words
 (``"corners"``, ``"random"``) are resolved by :mod:`agv_aco.maps.tasks`, the one place that draws
-tasks (and refuses degenerate ones: a ``"random"`` task on a map with one free cell is a ValueError).
+tasks (and refuses degenerate ones: a task drawn on a map with one free cell is a ValueError).
 """
 
 from __future__ import annotations

@@ -206,14 +206,14 @@ def test_drawn_tasks_on_a_map_with_one_free_cell_are_refused(grid: GridMap) -> N
     """Issue 20 item 19: a drawn task with start == goal would score as an instant success; every drawer refuses it."""
     for draw in (lambda: random_task(grid, 0), lambda: random_partner(grid, (0, 0), 0), lambda: corner_task(grid),
                  lambda: corners_or_nearest(grid)):
-        with pytest.raises(ValueError, match=f"{grid.name}: .* has 1 free cell; a task needs two distinct"):
+        with pytest.raises(ValueError, match=f"map {grid.name} .* has 1 free cell.*, so every task would start on its goal"):
             draw()
     for kwargs in ({"start": "random", "goal": "random"}, {"start": "random", "goal": (0, 0)}, {"goal": "random"}, {}):
-        with pytest.raises(ValueError, match="a task needs two distinct connected free cells"):
+        with pytest.raises(ValueError, match="so every task would start on its goal"):
             AGVGridEnv(map=grid, planner=None, footprint=(0.3, 0.2), **kwargs)
     env = AGVGridEnv(map=grid, start=(0, 0), goal=(0, 0), planner=None, footprint=(0.3, 0.2))  # given cells: as asked
     assert env.reset(seed=0)[1]["pose"][:2] == grid.centre((0, 0))
-    with pytest.raises(ValueError, match="a task needs two distinct"):
+    with pytest.raises(ValueError, match="so every task would start on its goal"):
         env.reset(seed=0, options={"task": "random"})
 
 

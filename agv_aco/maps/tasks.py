@@ -10,10 +10,6 @@
 * :func:`random_partner`: a random cell connected to a given one, far from it (one end of a task fixed).
 * :func:`check_task`: a ValueError naming both cells when a task's cells are blocked or not connected.
 
-Every drawn task has two distinct cells: a map (or region) with a single free cell has no task, and
-each function that draws one says so with a ValueError naming the map instead of giving start == goal
-(which a simulator would score as an instant success).
-
 Connectivity follows the default move rules (8 moves, no corner cutting; :mod:`agv_aco.core.connectivity`).
 """
 
@@ -35,18 +31,22 @@ def _rng(seed: int | np.random.Generator | None, name: str = "seed") -> np.rando
     return s if isinstance(s, np.random.Generator) else np.random.default_rng(s)
 
 
-def _two_cells(grid: GridMap, rows: np.ndarray, what: str) -> None:
-    """A ValueError naming the map when the region of ``rows`` has fewer than two cells (no task to draw)."""
+def _task_region(grid: GridMap) -> tuple[np.ndarray, np.ndarray]:
+    """The cells of the largest connected region; a region of fewer than 2 cells (no task with start != goal) is refused."""
+    rows, cols = np.nonzero(largest_region(grid))
     if len(rows) < 2:
-        raise ValueError(f"{grid.name or repr(grid)}: {what} has {len(rows)} free cell{'s' if len(rows) != 1 else ''}; "
-                         "a task needs two distinct connected free cells")
+        raise ValueError(f"map {grid.name or 'given'} ({grid.height}x{grid.width}): its largest connected region has "
+                         f"{len(rows)} free cell(s), so every task would start on its goal; give a map with two "
+                         "connected free cells")
+    return rows, cols
 
 
 def corner_task(grid: GridMap) -> Task:
-    """The free cells nearest (Euclidean) the top-left and bottom-right corners, in the largest connected region."""
-    region = largest_region(grid)
-    rows, cols = np.nonzero(region)
-    _two_cells(grid, rows, "its largest connected region")
+    """The free cells nearest (Euclidean) the top-left and bottom-right corners, in the largest connected region.
+
+    A map whose largest region is one cell (start == goal, a free "success") is a ValueError naming the map.
+    """
+    rows, cols = _task_region(grid)
     h, w = grid.shape
     i = int(np.argmin(rows.astype(float) ** 2 + cols.astype(float) ** 2))
     j = int(np.argmin((h - 1 - rows).astype(float) ** 2 + (w - 1 - cols).astype(float) ** 2))
@@ -58,7 +58,7 @@ def corner_task(grid: GridMap) -> Task:
 def corners_or_nearest(grid: GridMap) -> Task:
     """The top-left and bottom-right cells if both are free and connected, else :func:`corner_task`."""
     a, b = (0, 0), (grid.height - 1, grid.width - 1)
-    if a != b and grid.is_free(a) and grid.is_free(b) and connected(grid, a, b):
+    if a != b and grid.is_free(a) and grid.is_free(b) and connected(grid, a, b):  # a 1x1 map has no corner task
         return a, b
     return corner_task(grid)
 
@@ -69,29 +69,34 @@ def random_task(grid: GridMap, rng_or_seed: int | np.random.Generator | None, mi
 
     ``rng_or_seed``: an integer seed >= 0 (the same seed gives the same pair), None, or a
     ``numpy.random.Generator`` (drawn from, so an env's ``np_random`` advances). Of ``tries`` draws
-    the first pair far enough apart is taken, else the farthest drawn.
+    the first pair far enough apart is taken, else the farthest drawn. A map whose largest region is
+    one cell is a ValueError naming the map (the only task would start on its goal).
     """
     rng = _rng(rng_or_seed, "rng_or_seed")
     min_fraction = check_real("min_fraction", min_fraction, 0.0, 1.0)
     tries = check_int("tries", tries, 1)
-    rows, cols = np.nonzero(largest_region(grid))
-    _two_cells(grid, rows, "its largest connected region")
-    start, goal = _draw_pair(rows, cols, rng, min_fraction * math.hypot(*grid.shape), tries)
-    if start == goal:
-        raise ValueError(f"{tries} random draws gave the same cell twice every time; draw more (tries)")
-    return start, goal
+    rows, cols = _task_region(grid)
+    return _draw_pair(rows, cols, rng, min_fraction * math.hypot(*grid.shape), tries)
 
 
 def _draw_pair(rows: np.ndarray, cols: np.ndarray, rng: np.random.Generator, want: float, tries: int) -> Task:
-    """Of ``tries`` random pairs of the cells ``(rows[i], cols[i])``, the first ``want`` apart, else the farthest."""
+    """Of ``tries`` random pairs of the cells ``(rows[i], cols[i])``, the first ``want`` apart, else the farthest.
+
+    A pair of one cell twice never counts as far enough: the draws go on (past ``tries`` if need be) until
+    two distinct cells turn up, so no task starts on its goal.
+    """
     best, best_d = None, -1.0
-    for _ in range(tries):
+    for i in range(tries + 10_000):
+        if i >= tries and best_d > 0:
+            break
         a, b = rng.integers(len(rows), size=2)
         d = math.hypot(rows[a] - rows[b], cols[a] - cols[b])
         if d > best_d:
             best, best_d = (a, b), d
-        if d >= want:
+        if d >= want and d > 0:
             break
+    if best_d <= 0:
+        raise ValueError(f"no two distinct cells drawn from a region of {len(rows)} cell(s)")
     a, b = best
     return (int(rows[a]), int(cols[a])), (int(rows[b]), int(cols[b]))
 
@@ -102,7 +107,10 @@ def random_partner(grid: GridMap, cell: Cell, rng_or_seed: int | np.random.Gener
     rng = _rng(rng_or_seed, "rng_or_seed")
     cell = grid.check_cell(cell, "cell")
     rows, cols = np.nonzero(connected_region(grid, cell))
-    _two_cells(grid, rows, f"the region of cell {cell}")
+    if len(rows) < 2:
+        raise ValueError(f"map {grid.name or 'given'} ({grid.height}x{grid.width}): the region of cell {cell} has "
+                         f"{len(rows)} free cell(s), so every task would start on its goal; give a map with two "
+                         "connected free cells")
     want = min_fraction * math.hypot(*grid.shape)
     best, best_d = 0, -1.0
     for _ in range(check_int("tries", tries, 1)):
@@ -112,7 +120,7 @@ def random_partner(grid: GridMap, cell: Cell, rng_or_seed: int | np.random.Gener
             best, best_d = k, d
         if d >= want:
             break
-    if best_d <= 0.0:
+    if best_d <= 0:
         raise ValueError(f"{tries} random draws gave cell {cell} itself every time; draw more (tries)")
     return int(rows[best]), int(cols[best])
 
@@ -138,8 +146,7 @@ def random_tasks(grid: GridMap, n: int, seed: int, min_fraction: float = 0.4, tr
     rng = _rng(check_int("seed", seed, 0))
     min_fraction = check_real("min_fraction", min_fraction, 0.0, 1.0)
     tries = check_int("tries", tries, 1)
-    rows, cols = np.nonzero(largest_region(grid))  # once: every draw is random_task's on this region
-    _two_cells(grid, rows, "its largest connected region")
+    rows, cols = _task_region(grid)  # once: every draw is random_task's on this region
     want = min_fraction * math.hypot(*grid.shape)
     out: list[Task] = []
     seen: set[frozenset] = set()
