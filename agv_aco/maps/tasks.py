@@ -10,10 +10,6 @@
 * :func:`random_partner`: a random cell connected to a given one, far from it (one end of a task fixed).
 * :func:`check_task`: a ValueError naming both cells when a task's cells are blocked or not connected.
 
-Every drawn task has two distinct cells: a map (or region) with a single free cell has no task, and
-each function that draws one says so with a ValueError naming the map instead of giving start == goal
-(which a simulator would score as an instant success).
-
 Connectivity follows the default move rules (8 moves, no corner cutting; :mod:`agv_aco.core.connectivity`).
 """
 
@@ -35,11 +31,14 @@ def _rng(seed: int | np.random.Generator | None, name: str = "seed") -> np.rando
     return s if isinstance(s, np.random.Generator) else np.random.default_rng(s)
 
 
-def _two_cells(grid: GridMap, rows: np.ndarray, what: str) -> None:
-    """A ValueError naming the map when the region of ``rows`` has fewer than two cells (no task to draw)."""
+def _task_region(grid: GridMap) -> tuple[np.ndarray, np.ndarray]:
+    """The cells of the largest connected region; a region of fewer than 2 cells (no task with start != goal) is refused."""
+    rows, cols = np.nonzero(largest_region(grid))
     if len(rows) < 2:
-        raise ValueError(f"{grid.name or repr(grid)}: {what} has {len(rows)} free cell{'s' if len(rows) != 1 else ''}; "
-                         "a task needs two distinct connected free cells")
+        raise ValueError(f"map {grid.name or 'given'} ({grid.height}x{grid.width}): its largest connected region has "
+                         f"{len(rows)} free cell(s), so every task would start on its goal; give a map with two "
+                         "connected free cells")
+    return rows, cols
 
 
 def _task_region(grid: GridMap) -> tuple[np.ndarray, np.ndarray]:
@@ -69,7 +68,7 @@ def corner_task(grid: GridMap) -> Task:
 def corners_or_nearest(grid: GridMap) -> Task:
     """The top-left and bottom-right cells if both are free and connected, else :func:`corner_task`."""
     a, b = (0, 0), (grid.height - 1, grid.width - 1)
-    if a != b and grid.is_free(a) and grid.is_free(b) and connected(grid, a, b):
+    if a != b and grid.is_free(a) and grid.is_free(b) and connected(grid, a, b):  # a 1x1 map has no corner task
         return a, b
     return corner_task(grid)
 
@@ -118,7 +117,10 @@ def random_partner(grid: GridMap, cell: Cell, rng_or_seed: int | np.random.Gener
     rng = _rng(rng_or_seed, "rng_or_seed")
     cell = grid.check_cell(cell, "cell")
     rows, cols = np.nonzero(connected_region(grid, cell))
-    _two_cells(grid, rows, f"the region of cell {cell}")
+    if len(rows) < 2:
+        raise ValueError(f"map {grid.name or 'given'} ({grid.height}x{grid.width}): the region of cell {cell} has "
+                         f"{len(rows)} free cell(s), so every task would start on its goal; give a map with two "
+                         "connected free cells")
     want = min_fraction * math.hypot(*grid.shape)
     best, best_d = 0, -1.0
     for _ in range(check_int("tries", tries, 1)):
@@ -128,7 +130,7 @@ def random_partner(grid: GridMap, cell: Cell, rng_or_seed: int | np.random.Gener
             best, best_d = k, d
         if d >= want:
             break
-    if best_d <= 0.0:
+    if best_d <= 0:
         raise ValueError(f"{tries} random draws gave cell {cell} itself every time; draw more (tries)")
     return int(rows[best]), int(cols[best])
 
