@@ -215,7 +215,7 @@ def run_env_kwargs(texts: list[str], footprint: str, command: str = "evaluate") 
 def _check_env(cases: list[MapCase], env_kwargs: dict[str, Any], drivers: dict[str, Any]) -> None:
     """Build and reset one env per distinct set of env arguments on every map case (a driver's own arguments
     override the sweep's), so cross-argument rules, moving obstacles a map has no room for and a footprint that
-    does not fit at a start fail up front (about 10-20 ms a 20x20 map), not in the runs."""
+    does not fit at a start fail up front (10-60 ms a 20x20 map, by load), not in the runs."""
     sets = [("the env arguments", dict(env_kwargs))]
     for text, driver in drivers.items():
         extra = dict(getattr(driver, "env_kwargs", None) or {})
