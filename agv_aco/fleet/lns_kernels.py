@@ -87,9 +87,10 @@ def _heap_pop(keys: np.ndarray, vals: np.ndarray, size: int):
 @numba.njit(cache=True)
 def space_time_astar(i: int, start: int, goal: int, dist_i: np.ndarray, nb: np.ndarray, occ: np.ndarray, width: int,
                      moves8: bool, stamp: np.ndarray, gen: int, parent: np.ndarray, gbest: np.ndarray, out: np.ndarray,
-                     max_expansions: int) -> int:
+                     max_expansions: int, bound: int) -> int:
     """Least-loss path of agent i (removed from ``occ``) to its goal by T under ``occ`` (a step costs 1 unless it
-    stays on the goal); its cells go into ``out`` (the goal after arrival). Returns its loss, -1 if none by T."""
+    stays on the goal); its cells go into ``out`` (the goal after arrival). Returns its loss, -1 if none by T or
+    none with a loss of at most ``bound`` (states that cannot stay within it are not explored)."""
     big_t = occ.shape[0] - 1
     span = big_t + 1
     free_from = 0
@@ -97,7 +98,7 @@ def space_time_astar(i: int, start: int, goal: int, dist_i: np.ndarray, nb: np.n
         if occ[t, goal] >= 0:
             free_from = t + 1
             break
-    if free_from > big_t or dist_i[start] > big_t:
+    if free_from > big_t or dist_i[start] > big_t or dist_i[start] > bound:
         return -1
     keys = np.empty(1024, dtype=np.int64)
     vals = np.empty(1024, dtype=np.int64)
@@ -133,7 +134,7 @@ def space_time_astar(i: int, start: int, goal: int, dist_i: np.ndarray, nb: np.n
                 continue
             s2 = u * span + tn
             g2 = g if (u == v and v == goal) else g + 1
-            if stamp[s2] == gen and gbest[s2] <= g2:
+            if g2 + dist_i[u] > bound or (stamp[s2] == gen and gbest[s2] <= g2):
                 continue
             if u != v:
                 j = occ[t, u]
@@ -260,11 +261,15 @@ def lns_refine(n_iters: int, size: int, paths: np.ndarray, arrival: np.ndarray, 
         new = 0
         ok = True
         done = 0
+        rest_lb = 0  # the least loss the agents not yet replanned can have
+        for x in range(m):
+            rest_lb += dist[subset[x], starts[subset[x]]]
         for x in range(m):
             i = subset[x]
+            rest_lb -= dist[i, starts[i]]
             gen_box[0] += 1
             got = space_time_astar(i, starts[i], goals[i], dist[i], nb, occ, width, moves8, stamp, gen_box[0], parent,
-                                   gbest, tmp, max_expansions)
+                                   gbest, tmp, max_expansions, old - new - rest_lb)
             if got < 0:
                 ok = False
                 break
