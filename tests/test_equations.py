@@ -57,15 +57,15 @@ def _call_update(tau, wstamp, rho, q, bounded, lo, hi, ants, walks):
         kernels.update_pheromone(tau, wstamp, 1, rho, q, bounded, lo, hi, ants, *walks)
 
 
-def _call_iteration(tau, etab, d, nb, start, goal, ants, alpha, walks):
+def _call_iteration(tau, etab, d, nb, start, goal, ants, alpha, walks, greedy=False):
     """One iteration of ``ants`` basic-ACO ants (no goal step, no bounds, no backtracking); its return tuple."""
     n = tau.shape[0]
     wstamp, visit = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
     if hasattr(kernels, "ColonyTables"):
-        tables, w, params = _kernel_args(tau, etab, d, nb, wstamp, visit, walks, start, goal, ants, False, 0.2, 100.0,
+        tables, w, params = _kernel_args(tau, etab, d, nb, wstamp, visit, walks, start, goal, ants, greedy, 0.2, 100.0,
                                          False, 0.0, np.inf)
         return kernels.run_iteration(tables, w, params, alpha, 1, 0)
-    return kernels.run_iteration(tau, etab, d, nb, start, goal, ants, alpha, False, 0.2, 100.0, False, 0.0, np.inf,
+    return kernels.run_iteration(tau, etab, d, nb, start, goal, ants, alpha, greedy, 0.2, 100.0, False, 0.0, np.inf,
                                  np.zeros((n, 8)), wstamp, 1, visit, 0, *walks, False)
 
 
@@ -122,7 +122,8 @@ def test_max_min_bounds_clip_after_the_update():
     assert tau[1, UP] == 5.0
 
 
-def _fork(tau_left: float, tau_right: float, eta_left: float, eta_right: float, alpha: float, ants: int = 4000):
+def _fork(tau_left: float, tau_right: float, eta_left: float, eta_right: float, alpha: float, ants: int = 4000,
+          greedy: bool = False):
     """A 1x3 corridor, start in the middle (0, 1), goal (0, 0): an ant going left arrives, one going right is stuck
     at the dead end (0, 2). Returns the share of ants that went left (all ants read the same tau: no update
     reaches them within one iteration)."""
@@ -137,7 +138,7 @@ def _fork(tau_left: float, tau_right: float, eta_left: float, eta_right: float, 
     tau[2, LEFT] = etab[2, LEFT] = 1.0
     buffers = (np.zeros((ants, n), dtype=np.int32), np.zeros((ants, n), dtype=np.int8), np.zeros(ants, dtype=np.int64),
                np.zeros(ants), np.zeros(ants, dtype=np.bool_))
-    arrivals, stuck, *_ = _call_iteration(tau, etab, d, nb, 1, 0, ants, alpha, buffers)
+    arrivals, stuck, *_ = _call_iteration(tau, etab, d, nb, 1, 0, ants, alpha, buffers, greedy)
     assert arrivals + stuck == ants
     return arrivals / ants
 
@@ -149,6 +150,14 @@ def test_eq2_roulette_weights_are_tau_to_the_alpha_times_eta_to_the_beta():
     # alpha = 1: 2 : 2, p = 0.5; and eta alone decides under equal tau: 1 : 3, p = 0.25
     assert _fork(2.0, 1.0, 1.0, 2.0, alpha=1.0) == pytest.approx(0.5, abs=0.03)
     assert _fork(1.0, 1.0, 1.0, 3.0, alpha=2.0) == pytest.approx(0.25, abs=0.03)
+
+
+def test_eq10_guard_a_steps_onto_the_goal_when_it_is_a_neighbour():
+    """Guard (a) of eq. 10: an ant next to the goal steps onto it whatever the weights. At the fork with the goal on
+    the left and weights 1 : 9 against it, the roulette sends 10% left (arrived) and 90% right (stuck); with the
+    guard (goal-aware heuristics) all 400 ants arrive."""
+    assert _fork(1.0, 1.0, 1.0, 9.0, alpha=1.0, ants=400, greedy=True) == 1.0
+    assert _fork(1.0, 1.0, 1.0, 9.0, alpha=1.0, ants=4000) == pytest.approx(0.1, abs=0.03)
 
 
 def test_eq2_basic_heuristic_is_one_over_the_step_length():
