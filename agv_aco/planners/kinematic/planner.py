@@ -214,7 +214,7 @@ def run_kinematic(grid: GridMap, start: Cell, goal: Cell, config: Any, car: bool
     out = search(cm.up, cm.lower, cm.upper, cm.cell_size, v.a, v.b, v.circum, v.margin, key, n_bins, prims.samples,
                  prims.counts, prims.end_bin, prims.cost, prims.direction, prims.straight, prims.disc, h2d, key, starts,
                  goal_pose,
-                 -1 if gyaw is None else round(gyaw / dtheta) % n_bins, analytic, rmin, bool(car),
+                 -1 if gyaw is None else round(gyaw / dtheta) % n_bins, analytic, rmin, bool(car and gyaw is not None),
                  float(getattr(config, "change_penalty", 0.0)), step_curve, int(config.max_expansions))
     status, end, parent, prim, pose, g, expansions, ctypes, csegs = out
     stats["expansions"] = int(expansions)

@@ -5,7 +5,7 @@ search cell and bin (the key), the first cheapest pose kept, as in nav2's Smac p
 the primitive table of the state's bin (:mod:`agv_aco.planners.kinematic.primitives`), each checked sample
 by sample with the footprint (:func:`agv_aco.planners.kinematic.collision.pose_clear`). The heuristic is the
 larger of the obstacle-aware 2-D distance (Dijkstra from the goal over the cells a footprint centre can be
-in) and, for a goal heading, the obstacle-free Dubins or Reeds-Shepp length; an analytic expansion tries
+in) and, for hybrid-astar with a goal heading, the obstacle-free Dubins or Reeds-Shepp length; an analytic expansion tries
 that curve to the goal, more often the closer the search gets. All of it is one numba kernel.
 """
 
