@@ -134,7 +134,7 @@ def figure(out: str) -> None:
 
     g = load_map(DEPOT)
     s, t = world_to_cell(g, *ROUTE[0]), world_to_cell(g, *ROUTE[1])
-    fig, ax = plt.subplots(figsize=(10, 5.4))
+    fig, ax = plt.subplots(figsize=(9, 4.9))
     ax.imshow(g.occupancy, cmap="Greys", origin="upper", extent=(0, g.width * g.cell_size, 0, g.height * g.cell_size))
     for (label, opts), colour in zip(list(PLANNERS.items())[:3], ("tab:blue", "tab:orange", "tab:green"), strict=True):
         r = plan(g, s, t, **opts)
@@ -151,7 +151,7 @@ def figure(out: str) -> None:
     ax.legend(loc="upper left", fontsize=8)
     ax.set_title("nav2 depot map, 0.9 x 0.6 m AGV, min radius 0.8 m")
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
+    fig.savefig(out, dpi=80)
     print(f"\nwrote {out}")
 
 
