@@ -54,10 +54,14 @@ def test_driving_into_a_corner_touches_two_walls_but_is_one_collision():
     _, info = env.reset(seed=0)
     assert info["pose"][2] == pytest.approx(-3 * math.pi / 4)
     contact_steps = 0
+    penalty = []
     for _ in range(40):
         _, _, term, trunc, info = env.step([1.0, 0.0])
         contact_steps += info["in_contact"]
+        penalty.append(info["rewards"]["collision"])
         assert not (term or trunc)
+    # the collision weight (-10) is charged once, on the step the collision began; contact costs per second after
+    assert sorted(penalty) == [-10.0] + [0.0] * 39
     x, y, _ = info["pose"]
     assert contact_steps > 20 and x < 0.4 and y < 0.4  # pushed into the corner for most of the run
     assert info["collisions"] == 1 and info["static_collisions"] == 1
@@ -78,6 +82,22 @@ def test_the_time_cost_is_charged_per_env_step_not_per_physics_substep():
     env2.reset(seed=0)
     _, _, _, _, info2 = env2.step([0.5, 0.0])
     assert info2["rewards"]["time"] == pytest.approx(-1.0 * 2 * 0.02)
+
+
+def test_success_comes_at_goal_tolerance_from_the_goal_centre():
+    """An open 3x4 map, start (1, 0), goal (1, 3), driving east at 0.2 m/s (0.02 m per 0.1 s step): the episode ends
+    with is_success on the first step within goal_tolerance of the goal's centre (3.5, 1.5), so the distance then
+    lies in (tolerance - 0.021, tolerance]."""
+    env = AGVGridEnv(map=_open(3, 4), start=(1, 0), goal=(1, 3), time_limit=60.0)
+    _, info = env.reset(seed=0)
+    tol = env.unwrapped.goal_tolerance
+    for _ in range(600):
+        _, _, term, trunc, info = env.step([0.2, 0.0])
+        if term or trunc:
+            break
+    x, y, _ = info["pose"]
+    assert term and info["is_success"]
+    assert tol - 0.021 < math.hypot(3.5 - x, 1.5 - y) <= tol
 
 
 def test_driven_turns_need_a_leg_of_three_tenths_of_a_cell():
