@@ -17,7 +17,11 @@ from typing import Any, NamedTuple
 
 import numba
 import numpy as np
-from numba._dispatcher import compute_fingerprint
+
+try:  # a numba internal: without it every call goes through the dispatcher (slower, same results)
+    from numba._dispatcher import compute_fingerprint
+except ImportError:  # pragma: no cover - another numba
+    compute_fingerprint = None
 
 
 class ColonyTables(NamedTuple):
@@ -71,7 +75,7 @@ def compiled_for(kernel: Any, *args: Any) -> Callable[..., Any]:
     microseconds), since typing the NamedTuples anew (about 1 ms) would cost a 20x20 run a tenth of its time.
     Without numba (``NUMBA_DISABLE_JIT=1``), or for arguments numba cannot fingerprint, it is the kernel itself.
     """
-    if not hasattr(kernel, "overloads"):
+    if compute_fingerprint is None or not hasattr(kernel, "overloads"):
         return kernel
     try:
         key = (kernel, compute_fingerprint(args))
@@ -82,7 +86,8 @@ def compiled_for(kernel: Any, *args: Any) -> Callable[..., Any]:
         sig = tuple(numba.typeof(a) for a in args)
         if sig not in kernel.overloads:
             kernel.compile(sig)
-        entry = _ENTRY_POINTS[key] = kernel.overloads[sig].entry_point
+        entry = getattr(kernel.overloads[sig], "entry_point", None) or kernel
+        _ENTRY_POINTS[key] = entry
     return entry
 
 
