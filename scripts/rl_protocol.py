@@ -36,6 +36,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "scripts"))  # script_paths, also when a test loads this file by its path
 
 from script_paths import add_docs, figure_path  # noqa: E402
 
