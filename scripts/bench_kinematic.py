@@ -37,7 +37,7 @@ DEPOT = ROOT.parent / "shared" / "benchmarks" / "ros" / "depot.yaml"
 ROUTE = [(1.5, 1.5), (28.5, 13.8), (1.5, 13.8), (28.5, 1.5)]
 PLANNERS = {
     "lattice": dict(planner="lattice", footprint=(0.9, 0.6), min_radius=0.8),
-    "hybrid-astar": dict(planner="hybrid-astar", footprint=(0.9, 0.6), min_radius=0.8),
+    "hybrid-astar": dict(planner="hybrid-astar", footprint=(0.9, 0.6), min_radius=0.8, reverse=False),
     "hybrid-astar reverse": dict(planner="hybrid-astar", footprint=(0.9, 0.6), min_radius=0.8, reverse=True),
     "astar footprint": dict(planner="astar", footprint=(0.9, 0.6)),
 }

@@ -163,7 +163,7 @@ WALLS = _open_map(blocks=[(0, 14, 10, 12), (6, 20, 19, 21)])
 
 @pytest.mark.parametrize("spec", ["lattice:footprint=1.0x0.7:min_radius=0.8",
                                   "hybrid-astar:footprint=1.2x0.8:min_radius=1.5:reverse=true",
-                                  "hybrid-astar:footprint=0.9x0.6:min_radius=1.0",
+                                  "hybrid-astar:footprint=0.9x0.6:min_radius=1.0:reverse=false",
                                   "lattice:footprint=0.9x0.6:min_radius=0.5:goal_heading=90:smooth=false"])
 def test_paths_pass_the_independent_footprint_check(spec):
     name, options = parse_planner_spec(spec)
@@ -191,7 +191,7 @@ def _curvature_ok(motion, directions, radius):
 
 
 def test_car_like_never_turns_in_place_and_keeps_its_radius():
-    res = plan(WALLS, (16, 3), (3, 26), planner="hybrid-astar", footprint=(0.9, 0.6), min_radius=1.2)
+    res = plan(WALLS, (16, 3), (3, 26), planner="hybrid-astar", footprint=(0.9, 0.6), min_radius=1.2, reverse=False)
     assert res.success
     assert _curvature_ok(res.motion, res.directions, 1.2)
     assert (res.directions > 0).all()  # no reverse unless allowed
@@ -207,7 +207,7 @@ def test_reverse_out_of_a_dead_end():
     occ[1:11, 1:10] = False       # an open room to the west
     g = GridMap(occ, 0.25)
     fwd = plan(g, (5, 17), (5, 4), planner="hybrid-astar", footprint=(0.9, 0.6), min_radius=1.0, start_heading=0,
-               goal_heading=0)
+               goal_heading=0, reverse=False)
     assert not fwd.success and "obstacle cell" in fwd.reason
     rev = plan(g, (5, 17), (5, 4), planner="hybrid-astar", footprint=(0.9, 0.6), min_radius=1.0, start_heading=0,
                goal_heading=0, reverse=True)

@@ -49,7 +49,7 @@ def _check_bins(cfg: Any) -> None:
 class LatticeConfig:
     """Options of ``lattice``: a differential drive with straight moves, arcs and rotation in place."""
 
-    footprint: tuple[float, float] = option((0.9, 0.6), FOOTPRINT, "AGV (length, width) in m")
+    footprint: tuple[float, float] = option((0.6, 0.4), FOOTPRINT, "AGV (length, width) in m (default: the simulator's AGV)")
     margin: float = option(0.05, Real(0.0, 10.0), "m the footprint keeps from obstacles and the map edge")
     min_radius: float = option(0.5, Real(0.01, 1000.0), "m, the arcs' radius (rounded up to whole search cells)")
     heading_bins: int = option(16, Int(4, 72), "number of heading bins (a multiple of 4)")
@@ -72,12 +72,12 @@ class LatticeConfig:
 class HybridConfig:
     """Options of ``hybrid-astar``: a car-like vehicle (minimum turning radius, no turning in place)."""
 
-    footprint: tuple[float, float] = option((0.9, 0.6), FOOTPRINT, "AGV (length, width) in m")
+    footprint: tuple[float, float] = option((0.6, 0.4), FOOTPRINT, "AGV (length, width) in m (default: the simulator's AGV)")
     margin: float = option(0.05, Real(0.0, 10.0), "m the footprint keeps from obstacles and the map edge")
     min_radius: float = option(1.0, Real(0.01, 1000.0), "m, the minimum turning radius")
     heading_bins: int = option(16, Int(4, 72), "number of heading bins (a multiple of 4)")
     arc_cost: float = option(1.05, Real(1.0, 100.0), "cost multiplier of an arc's length")
-    reverse: bool = option(False, Bool(), "allow reversing: Reeds-Shepp motions instead of Dubins")
+    reverse: bool = option(True, Bool(), "allow reversing: Reeds-Shepp motions (false: forward only, Dubins)")
     reverse_penalty: float = option(2.0, Real(1.0, 100.0), "cost multiplier of reversing")
     change_penalty: float = option(0.5, Real(0.0, 1e6), "cost (m) of switching between forward and reverse")
     start_heading: float | None = option(None, HEADING, "start yaw in degrees, map frame (None: any)")
