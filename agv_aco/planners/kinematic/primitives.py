@@ -5,8 +5,9 @@ its shape relative to its start depends only on the start bin and is tabulated o
 poses relative to the start position). Lengths are generated for the search cell ``key`` (a multiple of the
 map's resolution): a straight move crosses one search cell along its major axis; an arc turns one bin, for
 the differential drive at the radius rounded up to a whole number of search cells (so a quarter turn ends on
-the lattice), for the car at the minimum radius itself; a rotation in place turns one bin. Samples are dense enough that no footprint point moves more than ``2 slack``
-between two of them, so checking each sample with ``margin + slack`` keeps ``margin`` along the whole motion.
+the lattice), for the car at the minimum radius itself; a rotation in place turns one bin. Samples are dense
+enough that no footprint point moves more than ``2 slack`` between two of them, so checking each sample with
+``margin + slack`` keeps ``margin`` along the whole motion.
 """
 
 from __future__ import annotations
