@@ -390,13 +390,7 @@ def test_the_env_class_is_at_most_400_lines() -> None:
     assert cls.end_lineno - cls.lineno + 1 <= 400, "AGVGridEnv grew past 400 lines: move a part into its own module"
 
 
-#: the functions of envs longer than 80 lines when the rule came in, each owned by another change: they may shrink
-#: or go, not grow, and no other may join them
-LONG_FUNCTIONS_TO_SPLIT = {"envs/cli/reproduce.py:run": 103, "envs/eval/rollout.py:rollout": 100,
-                           "envs/rl/train.py:_callback": 87}
-
-
-def long_functions(root: Path, package: str, limit: int = 80) -> dict[str, int]:
+def long_functions_by_file(root: Path, package: str, limit: int = 80) -> dict[str, int]:
     """``file:name`` -> lines of every function of ``package`` longer than ``limit`` lines that numba does not compile."""
     out = {}
     for path in sorted((root / package).rglob("*.py")):
@@ -408,7 +402,7 @@ def long_functions(root: Path, package: str, limit: int = 80) -> dict[str, int]:
 
 
 def test_no_long_functions_in_envs() -> None:
-    bad = {k: v for k, v in long_functions(ROOT, "envs").items() if v > LONG_FUNCTIONS_TO_SPLIT.get(k, 80)}
+    bad = long_functions_by_file(ROOT, "envs")
     assert not bad, f"functions over 80 lines in envs (split them; numba kernels aside): {bad}"
 
 
@@ -417,7 +411,7 @@ def test_long_function_finder(tmp_path: Path) -> None:
     body = "\n".join(f"    x{i} = {i}" for i in range(85))
     (tmp_path / "pkg" / "m.py").write_text(f"import numba\n\ndef long():\n{body}\n\n@numba.njit\ndef kernel():\n{body}\n"
                                            f"\ndef short():\n    return 1\n")
-    assert long_functions(tmp_path, "pkg") == {"pkg/m.py:long": 86}
+    assert long_functions_by_file(tmp_path, "pkg") == {"pkg/m.py:long": 86}
 
 
 # --- the checkers catch violations --------------------------------------------------------------

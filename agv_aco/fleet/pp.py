@@ -201,6 +201,42 @@ def _order(config: PPConfig, routes: list[np.ndarray], lengths: np.ndarray, rng:
     return rng.permutation(len(routes))
 
 
+def _plan_in_order(instance: FleetInstance, config: PPConfig, graphs: list, fallback: list | None, order: Any,
+                   lengths: np.ndarray, workspace: Workspace, deadline: float
+                   ) -> tuple[list[np.ndarray | None], int, int, str | None, int]:
+    """One priority order: each agent's space-time search around the reservations of those before it.
+
+    Returns the paths, how many agents were planned, how many were rerouted, why it stopped (None: all planned;
+    "time", "budget", "blocked" or a memory message) and the expansions spent.
+    """
+    w = instance.grid.width
+    res = Reservations(instance.grid.height * w, horizon=int(lengths.max()) + 8)
+    paths: list[np.ndarray | None] = [None] * instance.n_agents
+    planned = rerouted = expansions = 0
+    for i in order:
+        if time.perf_counter() > deadline:
+            return paths, planned, rerouted, "time", expansions
+        states = graphs[i].succ.shape[0] * (max(res.last, 0) + 2)
+        if states * STATE_BYTES > config.max_memory_mb * 2**20:
+            return paths, planned, rerouted, (
+                f"agent {i}'s space-time search needs {states:,} states (~{states * STATE_BYTES / 2**20:.0f} MB), "
+                f"more than max_memory_mb={config.max_memory_mb:g}"), expansions
+        cells, n_exp = search(graphs[i], res, int(i), w, instance.moves == 8, workspace, config.following,
+                              max_expansions=config.max_expansions)
+        expansions += n_exp
+        if cells.size == 0 and fallback is not None:
+            cells, n_exp = search(fallback[i], res, int(i), w, instance.moves == 8, workspace, config.following,
+                                  max_expansions=config.max_expansions)
+            expansions += n_exp
+            rerouted += 1
+        if cells.size == 0:
+            return paths, planned, rerouted, ("budget" if n_exp > config.max_expansions else "blocked"), expansions
+        res.add_path(int(i), cells)
+        paths[i] = cells
+        planned += 1
+    return paths, planned, rerouted, None, expansions
+
+
 def run_pp(instance: FleetInstance, config: PPConfig, seed: int, deadline: float) -> FleetResult:
     """Prioritized planning with restarts (see the module docstring)."""
     k = instance.n_agents
@@ -235,33 +271,9 @@ def run_pp(instance: FleetInstance, config: PPConfig, seed: int, deadline: float
     fallback = free_graphs(instance) if config.reroute else None
     while True:
         attempts += 1
-        res = Reservations(n_cells, horizon=int(lengths.max()) + 8)
-        paths: list[np.ndarray | None] = [None] * k
-        planned = rerouted = 0
-        failed = None
-        for i in order:
-            if time.perf_counter() > deadline:
-                failed = "time"
-                break
-            states = graphs[i].succ.shape[0] * (max(res.last, 0) + 2)
-            if states * STATE_BYTES > config.max_memory_mb * 2**20:
-                failed = (f"agent {i}'s space-time search needs {states:,} states (~{states * STATE_BYTES / 2**20:.0f} MB), "
-                          f"more than max_memory_mb={config.max_memory_mb:g}")
-                break
-            cells, n_exp = search(graphs[i], res, int(i), w, instance.moves == 8, workspace, config.following,
-                                  max_expansions=config.max_expansions)
-            expansions += n_exp
-            if cells.size == 0 and fallback is not None:
-                cells, n_exp = search(fallback[i], res, int(i), w, instance.moves == 8, workspace, config.following,
-                                      max_expansions=config.max_expansions)
-                expansions += n_exp
-                rerouted += 1
-            if cells.size == 0:
-                failed = "budget" if n_exp > config.max_expansions else "blocked"
-                break
-            res.add_path(int(i), cells)
-            paths[i] = cells
-            planned += 1
+        paths, planned, rerouted, failed, n_exp = _plan_in_order(instance, config, graphs, fallback, order, lengths,
+                                                                 workspace, deadline)
+        expansions += n_exp
         best = max(best, planned)
         if failed is None:
             out = [[(int(c) // w, int(c) % w) for c in p] for p in paths]  # type: ignore[union-attr]

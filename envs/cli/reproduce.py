@@ -171,6 +171,48 @@ def check_task(grid: Any, start: Any, goal: Any, specs: list[tuple[str, dict[str
     return None
 
 
+def _plot_table2(grid: Any, start: Any, goal: Any, t2: Any, bname: str, iname: str, seeds: int, out: Path) -> None:
+    """Figure 7's best paths, the convergence curves and eq. 6's initial pheromone, into ``out``."""
+    b, i = t2.basic.best(), t2.improved.best()
+    plot_path_panels(grid, {
+        f"(a) {bname}: best of {seeds} runs, length {b.length:.3f}, {b.turns} turns": b.path,
+        f"(b) {iname}: best of {seeds} runs, length {i.length:.3f}, {i.turns} turns": i.path,
+    }, start, goal, out=out / "figure7_paths.png")
+    plot_convergence({bname: t2.basic.history(), iname: t2.improved.history()},
+                     title=f"best-so-far length, mean +- std over {seeds} seeds ({grid.name})",
+                     optimum={f"A* ({bname} rules)": t2.astar["basic_rules"],
+                              f"A* ({iname} rules)": t2.astar["improved_rules"]},
+                     out=out / "convergence.png")
+    d = move_matrix(grid, False, "single", grid.index(goal))
+    tau0, info = initial_pheromone(grid, d, start, goal, 20.0)
+    plot_initial_pheromone(grid, tau0, info["suboptimal_vertices"], start, goal,
+                           title=f"eq. 6 initial pheromone ({info['init_mode']}), sub-optimal "
+                                 f"path length {fmt(info['suboptimal_length'])}",
+                           out=out / "initial_pheromone.png")
+
+
+def _multimap(args: argparse.Namespace, bname: str, iname: str, progress: bool, out: Path) -> dict[str, Any]:
+    """The same comparison across ``args.maps`` random 20x20 maps: printed, saved, and returned for the summary."""
+    maps = random_maps(args.maps, 20, 0.3, seed=1000)
+    rows = protocols.multi_map(maps, args.seeds, args.ants, args.iterations, [bname, iname], progress)
+    agg = protocols.aggregate(rows)
+    cols = ["planner", "maps", "gap_pct", "gap_pct_max", "optimal_runs", "turns_mean", "iterations_to_stable_mean",
+            "stuck_total_mean", "success_mean"]
+    md = to_markdown(agg, cols)
+    print(f"\nAcross {args.maps} random 20x20 maps (density 0.3, seeds 1000..), {args.seeds} seeds each: "
+          "gap = mean best length over A* optimum (same rules), in %")
+    print(md)
+    _save(rows, out, "multimap", to_markdown(rows, ["map", "planner", "length_mean", "astar", "gap_pct",
+                                                     "optimal_runs", "turns_mean", "iterations_to_stable_mean"]))
+    _save(agg, out, "multimap_summary", md)
+    ratios = protocols.paired_ratios(rows, bname, iname)
+    md = to_markdown(ratios)
+    print(f"\nPaired ratios {iname}/{bname} per map (mean, min, max over maps; maps where improved is lower)")
+    print(md)
+    _save(ratios, out, "multimap_ratios", md)
+    return {"multimap": agg, "multimap_ratios": ratios}
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the protocol, print the tables and write tables and figures to ``args.out`` (see the module docstring)."""
     t0 = time.perf_counter()
@@ -220,22 +262,7 @@ def run(args: argparse.Namespace) -> int:
                                "ants": args.ants, "iterations": args.iterations, "astar": t2.astar,
                                "basic_best": t2.basic.best().to_dict(), "improved_best": t2.improved.best().to_dict()}
     if not args.no_plots:
-        b, i = t2.basic.best(), t2.improved.best()
-        plot_path_panels(grid, {
-            f"(a) {bname}: best of {args.seeds} runs, length {b.length:.3f}, {b.turns} turns": b.path,
-            f"(b) {iname}: best of {args.seeds} runs, length {i.length:.3f}, {i.turns} turns": i.path,
-        }, start, goal, out=out / "figure7_paths.png")
-        plot_convergence({bname: t2.basic.history(), iname: t2.improved.history()},
-                         title=f"best-so-far length, mean +- std over {args.seeds} seeds ({grid.name})",
-                         optimum={f"A* ({bname} rules)": t2.astar["basic_rules"],
-                                  f"A* ({iname} rules)": t2.astar["improved_rules"]},
-                         out=out / "convergence.png")
-        d = move_matrix(grid, False, "single", grid.index(goal))
-        tau0, info = initial_pheromone(grid, d, start, goal, 20.0)
-        plot_initial_pheromone(grid, tau0, info["suboptimal_vertices"], start, goal,
-                               title=f"eq. 6 initial pheromone ({info['init_mode']}), sub-optimal "
-                                     f"path length {fmt(info['suboptimal_length'])}",
-                               out=out / "initial_pheromone.png")
+        _plot_table2(grid, start, goal, t2, bname, iname, args.seeds, out)
     rows = protocols.ablation(grid, start, goal, args.seeds, args.ants, args.iterations,
                               variants=protocols.BASELINES, progress=progress)
     variant_cols = ["variant", "length_mean", "length_std", "astar", "gap_pct", "optimal_runs", "turns_mean",
@@ -246,25 +273,7 @@ def run(args: argparse.Namespace) -> int:
     _save(rows, out, "baselines", md)
     summary["baselines"] = rows
     if args.maps:
-        maps = random_maps(args.maps, 20, 0.3, seed=1000)
-        rows = protocols.multi_map(maps, args.seeds, args.ants, args.iterations, [bname, iname], progress)
-        agg = protocols.aggregate(rows)
-        cols = ["planner", "maps", "gap_pct", "gap_pct_max", "optimal_runs", "turns_mean", "iterations_to_stable_mean",
-                "stuck_total_mean", "success_mean"]
-        md = to_markdown(agg, cols)
-        print(f"\nAcross {args.maps} random 20x20 maps (density 0.3, seeds 1000..), {args.seeds} seeds each: "
-              "gap = mean best length over A* optimum (same rules), in %")
-        print(md)
-        _save(rows, out, "multimap", to_markdown(rows, ["map", "planner", "length_mean", "astar", "gap_pct",
-                                                         "optimal_runs", "turns_mean", "iterations_to_stable_mean"]))
-        _save(agg, out, "multimap_summary", md)
-        ratios = protocols.paired_ratios(rows, bname, iname)
-        md = to_markdown(ratios)
-        print(f"\nPaired ratios {iname}/{bname} per map (mean, min, max over maps; maps where improved is lower)")
-        print(md)
-        _save(ratios, out, "multimap_ratios", md)
-        summary["multimap"] = agg
-        summary["multimap_ratios"] = ratios
+        summary.update(_multimap(args, bname, iname, progress, out))
     if args.ablation:
         rows = protocols.ablation(grid, start, goal, args.seeds, args.ants, args.iterations, progress=progress)
         md = to_markdown(rows, variant_cols)

@@ -157,6 +157,65 @@ class StuckDetector:
         return self.stuck
 
 
+def _finite_or_nan(value: Any) -> float:
+    """A float, or NaN where the env reports infinity (no moving obstacle was ever seen)."""
+    v = float(value)
+    return v if math.isfinite(v) else math.nan
+
+
+#: record field <- the env's ``info`` key, with its conversion: a new metric of the env is one entry here and one
+#: :class:`RolloutRecord` field (its CSV column follows from the record)
+INFO_FIELDS: tuple[tuple[str, str, Callable[[Any], Any]], ...] = (
+    ("collisions", "collisions", int),
+    ("contact_time_s", "contact_time_s", float),
+    ("static_collisions", "static_collisions", int),
+    ("dynamic_collisions", "dynamic_collisions", int),
+    ("min_dynamic_clearance", "min_dynamic_clearance", _finite_or_nan),
+    ("min_clearance", "min_clearance", float),
+    ("mean_clearance", "mean_clearance", float),
+    ("driven_length", "distance_travelled", float),
+    ("driven_turns", "turns", int),
+    ("sim_time_s", "time_s", float),
+    ("max_path_deviation", "max_path_deviation", float),
+)
+
+
+def _plan_into(rec: RolloutRecord, grid: GridMap, start: Cell, goal: Cell, plan_spec: EvalSpec, seed: int,
+               keep_trajectory: bool) -> tuple[list[Cell], bool] | None:
+    """Plan with ``plan_spec`` and fill the record's plan columns; the path and whether it turns in place, or None
+    (no plan: the record says why)."""
+    res = plan(grid, start, goal, planner=plan_spec.name, seed=seed, **plan_spec.options)
+    rec.plan_success = bool(res.success)
+    rec.plan_time_s = float(res.stats.get("time_s", math.nan))
+    if not res.success:
+        rec.reason = f"no plan: {res.reason}"
+        return None
+    path = list(res.path)
+    rec.planned_length, rec.turns = float(res.length), int(res.turns)
+    cc, dc = _claimed_rules(plan_spec, res.stats)
+    rec.rules = ("corner-cutting" if cc else "forbidden-grid") + ("" if dc == "none" else f"+dead-corners={dc}")
+    rec.plan_valid, rec.corner_cuts, rec.dead_corner_steps, rec.dead_end_steps = _path_checks(grid, path, goal, cc, dc)
+    rec.path_clearance = path_clearance(grid, path).minimum
+    if keep_trajectory:
+        rec.path = path
+    return path, res.turn_points is not None
+
+
+def _score_into(rec: RolloutRecord, info: dict[str, Any], truncated: bool, stuck: bool, replans: int) -> None:
+    """The driven run's columns from the episode's last ``info`` (:data:`INFO_FIELDS`) and how it ended."""
+    for name, key, convert in INFO_FIELDS:
+        setattr(rec, name, convert(info[key]))
+    rec.stuck = bool(stuck)
+    rec.driven = True
+    rec.success = bool(info["is_success"])
+    rec.timed_out = bool(truncated and not rec.success)
+    rec.replans = replans
+    rec.time_to_goal_s = rec.sim_time_s if rec.success else math.nan
+    if not rec.success:
+        why = "stuck" if rec.stuck else "timed out" if rec.timed_out else "ended"
+        rec.reason = f"{why} at t = {rec.sim_time_s:.1f} s after {rec.collisions} collision(s)"
+
+
 def rollout(grid: GridMap, start: Cell, goal: Cell, spec: str | EvalSpec, seed: int = 0, *, map_id: str = "",
             env_kwargs: dict[str, Any] | None = None, stuck_time_s: float = 8.0, stuck_distance: float = 0.05,
             keep_trajectory: bool = False, driver: Driver | None = None,
@@ -191,27 +250,15 @@ def rollout(grid: GridMap, start: Cell, goal: Cell, spec: str | EvalSpec, seed: 
         plan_spec = es
     rec.footprint_length, rec.footprint_width = body_size(kw.get("footprint"))
 
-    path: list[Cell] | None = None
-    turn_in_place = False
+    path, turn_in_place = None, False
     if plan_spec is not None:
-        res = plan(grid, start, goal, planner=plan_spec.name, seed=int(seed), **plan_spec.options)
-        rec.plan_success = bool(res.success)
-        rec.plan_time_s = float(res.stats.get("time_s", math.nan))
-        if not res.success:
-            rec.reason = f"no plan: {res.reason}"
+        planned = _plan_into(rec, grid, start, goal, plan_spec, int(seed), keep_trajectory)
+        if planned is None:
             rec.wall_time_s = time.perf_counter() - t_wall
             return rec
-        path = list(res.path)
-        if res.turn_points is not None:  # a footprint-aware plan: turn in place at the cells the planner checked
-            turn_in_place = True
+        path, turn_in_place = planned
+        if turn_in_place:  # a footprint-aware plan: turn in place at the cells the planner checked
             kw.setdefault("waypoint_tolerance", TURN_TOLERANCE)
-        rec.planned_length, rec.turns = float(res.length), int(res.turns)
-        cc, dc = _claimed_rules(plan_spec, res.stats)
-        rec.rules = ("corner-cutting" if cc else "forbidden-grid") + ("" if dc == "none" else f"+dead-corners={dc}")
-        rec.plan_valid, rec.corner_cuts, rec.dead_corner_steps, rec.dead_end_steps = _path_checks(grid, path, goal, cc, dc)
-        rec.path_clearance = path_clearance(grid, path).minimum
-        if keep_trajectory:
-            rec.path = path
     else:
         rec.plan_success, rec.plan_valid, rec.plan_time_s = True, True, 0.0
     if "time_limit" not in kw:
@@ -240,28 +287,7 @@ def rollout(grid: GridMap, start: Cell, goal: Cell, spec: str | EvalSpec, seed: 
     ep = run_episode(env, act, seed=int(seed), on_reset=driver.reset, stop=stuck)
     if observe is not None:
         observe(env, True)
-    info, truncated = ep.info, ep.truncated
-    rec.stuck = ep.stopped
-    rec.driven = True
-    rec.success = bool(info["is_success"])
-    rec.timed_out = bool(truncated and not rec.success)
-    rec.collisions = int(info["collisions"])
-    rec.contact_time_s = float(info["contact_time_s"])
-    rec.static_collisions = int(info["static_collisions"])
-    rec.dynamic_collisions = int(info["dynamic_collisions"])
-    mdc = float(info["min_dynamic_clearance"])
-    rec.min_dynamic_clearance = mdc if math.isfinite(mdc) else math.nan
-    rec.replans = int(getattr(driver, "replans", 0))
-    rec.min_clearance = float(info["min_clearance"])
-    rec.mean_clearance = float(info["mean_clearance"])
-    rec.driven_length = float(info["distance_travelled"])
-    rec.driven_turns = int(info["turns"])
-    rec.sim_time_s = float(info["time_s"])
-    rec.time_to_goal_s = rec.sim_time_s if rec.success else math.nan
-    rec.max_path_deviation = float(info["max_path_deviation"])
-    if not rec.success:
-        why = "stuck" if rec.stuck else "timed out" if rec.timed_out else "ended"
-        rec.reason = f"{why} at t = {rec.sim_time_s:.1f} s after {rec.collisions} collision(s)"
+    _score_into(rec, ep.info, ep.truncated, ep.stopped, int(getattr(driver, "replans", 0)))
     if keep_trajectory:
         u = env.unwrapped
         rec.trajectory = u.trajectory.copy()

@@ -92,6 +92,27 @@ def eval_score(ev: dict[str, float]) -> tuple[float, float, float]:
     return f("eval_clean_success_rate"), f("eval_success_rate"), -coll if coll > -math.inf else -math.inf
 
 
+def _eval_columns(s: dict[str, Any]) -> dict[str, float]:
+    """The log's held-out evaluation columns from an :func:`episode_summary`."""
+    return {"eval_success_rate": s["success_rate"], "eval_clean_success_rate": s["clean_success_rate"],
+            "eval_collisions": s["collisions"], "eval_time_to_goal_s": s["time_to_goal_s"],
+            "eval_min_clearance": s["min_clearance"]}
+
+
+def _episode_columns(buf: list[dict[str, Any]]) -> dict[str, float]:
+    """The log's training columns: means over SB3's recent-episode buffer (none while it is empty)."""
+    if not buf:
+        return {}
+    return {"ep_reward": float(np.mean([e["r"] for e in buf])), "ep_length": float(np.mean([e["l"] for e in buf])),
+            "success_rate": float(np.mean([e["is_success"] for e in buf])),
+            "collisions": float(np.mean([e["collisions"] for e in buf]))}
+
+
+def _csv_row(row: dict[str, Any]) -> dict[str, Any]:
+    """A log row as written: floats to 4 significant digits."""
+    return {k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in row.items()}
+
+
 def _callback(cfg: TrainConfig, csv_file: Path, driver_of: Callable[[Any], PolicyDriver], progress: bool = False,
               best: Path | None = None) -> Any:
     """An SB3 callback: one CSV row per PPO rollout (per :data:`SAC_LOG_EVERY` SAC steps), held-out evaluation
@@ -129,9 +150,7 @@ def _callback(cfg: TrainConfig, csv_file: Path, driver_of: Callable[[Any], Polic
             t = time.perf_counter()
             s = episode_summary(evaluate_driver(driver_of(self.model), val_maps, cfg.eval_time_limit,
                                                 env_kwargs=cfg.scene_kwargs()))
-            self.pending = {"eval_success_rate": s["success_rate"], "eval_clean_success_rate": s["clean_success_rate"],
-                            "eval_collisions": s["collisions"], "eval_time_to_goal_s": s["time_to_goal_s"],
-                            "eval_min_clearance": s["min_clearance"]}
+            self.pending = _eval_columns(s)
             self.last_eval = dict(self.pending, timesteps=self.num_timesteps)
             self.last_eval_step = self.num_timesteps
             self.evaluations += 1
@@ -156,16 +175,10 @@ def _callback(cfg: TrainConfig, csv_file: Path, driver_of: Callable[[Any], Polic
                     return
             while self.next_log <= self.num_timesteps:
                 self.next_log += SAC_LOG_EVERY
-            buf = list(self.model.ep_info_buffer)
-            row: dict[str, Any] = {"timesteps": self.num_timesteps, "wall_s": round(time.perf_counter() - self.t0, 2),
-                                   "episodes": self.episodes}
-            if buf:
-                row.update(ep_reward=float(np.mean([e["r"] for e in buf])), ep_length=float(np.mean([e["l"] for e in buf])),
-                           success_rate=float(np.mean([e["is_success"] for e in buf])),
-                           collisions=float(np.mean([e["collisions"] for e in buf])))
-            row.update(self.pending)
+            row = {"timesteps": self.num_timesteps, "wall_s": round(time.perf_counter() - self.t0, 2),
+                   "episodes": self.episodes, **_episode_columns(list(self.model.ep_info_buffer)), **self.pending}
             self.pending = {}
-            self.writer.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in row.items()})
+            self.writer.writerow(_csv_row(row))
             self.fh.flush()
 
         def _on_training_end(self) -> None:
@@ -175,7 +188,7 @@ def _callback(cfg: TrainConfig, csv_file: Path, driver_of: Callable[[Any], Polic
                 self.evaluate()
                 row = {"timesteps": self.num_timesteps, "wall_s": round(time.perf_counter() - self.t0, 2),
                        "episodes": self.episodes, **self.pending}
-                self.writer.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in row.items()})
+                self.writer.writerow(_csv_row(row))
             self.fh.close()
 
     return _Log()
