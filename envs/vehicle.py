@@ -25,11 +25,12 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 import pymunk
 
+from agv_aco.core.footprint import DEFAULT_BODY
 from agv_aco.core.grid import Cell, GridMap
 from envs.sensors import cast_rays_obstacles_into, footprint_clearance, obstacle_clearance
 
-#: the AGV's default footprint, length x width (m): the one place this size is written
-BODY_SIZE: tuple[float, float] = (0.6, 0.4)
+#: the AGV's default footprint, length x width (m): written once, in the planning core (agv_aco.core.footprint)
+BODY_SIZE: tuple[float, float] = DEFAULT_BODY
 #: ... as command-line text, LENGTH,WIDTH ("0.6,0.4")
 BODY_TEXT = f"{BODY_SIZE[0]:g},{BODY_SIZE[1]:g}"
 GRAVITY = 9.81

@@ -373,8 +373,8 @@ def body_size_literals(path: Path, root: Path = ROOT) -> list[str]:
 def test_the_default_body_size_is_written_once() -> None:
     files = [p for d in ("agv_aco", "envs", "scripts") for p in sorted((ROOT / d).rglob("*.py"))]
     found = [hit for p in files for hit in body_size_literals(p)]
-    assert len(found) == 1 and found[0].startswith("envs/vehicle.py:"), (
-        "the default body size must be written once, as envs.vehicle.BODY_SIZE (import it elsewhere):\n"
+    assert len(found) == 1 and found[0].startswith("agv_aco/core/footprint.py:"), (
+        "the default body size must be written once, as agv_aco.core.footprint.DEFAULT_BODY (import it elsewhere):\n"
         + "\n".join(found))
 
 

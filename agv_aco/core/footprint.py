@@ -36,6 +36,9 @@ from agv_aco.core.grid import GridMap
 
 #: numerical slack of the clearance tests (m): a distance this far below margin still counts as clear
 EPS = 1e-9
+#: the default AGV body, length x width (m): the one place this size is written (the simulator's body and the
+#: kinematic planners' default footprint)
+DEFAULT_BODY: tuple[float, float] = (0.6, 0.4)
 
 
 @dataclass(frozen=True)

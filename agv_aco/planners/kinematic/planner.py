@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from agv_aco.core.footprint import DEFAULT_BODY
 from agv_aco.core.grid import Cell, GridMap, direction_label
 from agv_aco.core.metrics import count_turns
 from agv_aco.planners.kinematic.collision import CollisionMap, collision_map, nearest_block, pose_clear
@@ -49,7 +50,7 @@ def _check_bins(cfg: Any) -> None:
 class LatticeConfig:
     """Options of ``lattice``: a differential drive with straight moves, arcs and rotation in place."""
 
-    footprint: tuple[float, float] = option((0.6, 0.4), FOOTPRINT, "AGV (length, width) in m (default: the simulator's AGV)")
+    footprint: tuple[float, float] = option(DEFAULT_BODY, FOOTPRINT, "AGV (length, width) in m (default: the simulator's AGV)")
     margin: float = option(0.05, Real(0.0, 10.0), "m the footprint keeps from obstacles and the map edge")
     min_radius: float = option(0.5, Real(0.01, 1000.0), "m, the arcs' radius (rounded up to whole search cells)")
     heading_bins: int = option(16, Int(4, 72), "number of heading bins (a multiple of 4)")
@@ -72,7 +73,7 @@ class LatticeConfig:
 class HybridConfig:
     """Options of ``hybrid-astar``: a car-like vehicle (minimum turning radius, no turning in place)."""
 
-    footprint: tuple[float, float] = option((0.6, 0.4), FOOTPRINT, "AGV (length, width) in m (default: the simulator's AGV)")
+    footprint: tuple[float, float] = option(DEFAULT_BODY, FOOTPRINT, "AGV (length, width) in m (default: the simulator's AGV)")
     margin: float = option(0.05, Real(0.0, 10.0), "m the footprint keeps from obstacles and the map edge")
     min_radius: float = option(1.0, Real(0.01, 1000.0), "m, the minimum turning radius")
     heading_bins: int = option(16, Int(4, 72), "number of heading bins (a multiple of 4)")
@@ -163,6 +164,36 @@ def _fail(planner: str, reason: str, stats: dict) -> PlanResult:
     return PlanResult(False, [], float("inf"), 0, planner, reason=reason, stats=stats)
 
 
+def _search_heuristic(cm: Any, v: Any, key: float, gx: float, gy: float) -> np.ndarray:
+    """The 2-D obstacle-aware heuristic on the search cells: a search cell is passable when one of its map cells
+    can hold the footprint's centre (its inscribed disc clear somewhere in the cell)."""
+    passable = (cm.upper + cm.cell_size * math.sqrt(0.5)) >= v.b + v.true_margin
+    f = round(key / cm.cell_size)
+    ph, pw = -(-passable.shape[0] // f) * f, -(-passable.shape[1] // f) * f
+    padded = np.zeros((ph, pw), dtype=bool)
+    padded[: passable.shape[0], : passable.shape[1]] = passable
+    coarse = padded.reshape(ph // f, f, pw // f, f).any(axis=(1, 3))
+    return obstacle_heuristic(coarse, key, int(gy / key), int(gx / key))
+
+
+def _search_failure(grid: GridMap, cm: Any, v: Any, config: Any, status: int, expansions: int, tree: tuple,
+                    gx: float, gy: float) -> str:
+    """Why the search found no path: what it searched, and what blocks the pose it got closest to the goal from."""
+    parent, pose, g = tree
+    n_bins, key = config.heading_bins, search_cell(config, grid)
+    dtheta = 2 * math.pi / n_bins
+    best = _closest_reached(parent, pose, g, gx, gy, n_bins)
+    where = ""
+    if best is not None:
+        bx, by, bb = best
+        ahead = _block_text(grid, cm, v, bx + math.cos(bb * dtheta) * key, by + math.sin(bb * dtheta) * key, bb * dtheta)
+        where = (f"; the closest pose reached is {math.hypot(gx - bx, gy - by):.2f} m from the goal at cell "
+                 f"{_cell_of(grid, bx, by)}, where the next motions are blocked by {ahead}")
+    why = "searched every reachable state" if status == EXHAUSTED else f"stopped at max_expansions={config.max_expansions}"
+    return (f"no kinematic path for the {v.a * 2:g} x {v.b * 2:g} m footprint (margin {config.margin:g} m, radius "
+            f"{float(config.min_radius):g} m): {why} ({expansions} states){where}")
+
+
 def run_kinematic(grid: GridMap, start: Cell, goal: Cell, config: Any, car: bool, planner: str) -> PlanResult:
     """Plan with the lattice (``car=False``) or hybrid A* (``car=True``) primitive set."""
     check_limits(config, grid)
@@ -198,15 +229,7 @@ def run_kinematic(grid: GridMap, start: Cell, goal: Cell, config: Any, car: bool
     if gyaw is None and not any(v.clear(cm, gx, gy, b * dtheta) for b in range(n_bins)):
         return _fail(planner, f"the footprint at the goal {goal} is blocked at every heading: "
                               f"{_block_text(grid, cm, v, gx, gy, 0.0)}", stats)
-    # cells a footprint centre can be in: not certainly blocked (its inscribed disc clear somewhere in the cell)
-    # on the search cells: a search cell is passable when one of its map cells is
-    passable = (cm.upper + cm.cell_size * math.sqrt(0.5)) >= v.b + v.true_margin
-    f = round(key / cm.cell_size)
-    ph, pw = -(-passable.shape[0] // f) * f, -(-passable.shape[1] // f) * f
-    padded = np.zeros((ph, pw), dtype=bool)
-    padded[: passable.shape[0], : passable.shape[1]] = passable
-    coarse = padded.reshape(ph // f, f, pw // f, f).any(axis=(1, 3))
-    h2d = obstacle_heuristic(coarse, key, int(gy / key), int(gx / key))
+    h2d = _search_heuristic(cm, v, key, gx, gy)
     analytic = ANALYTIC_RS if (car and config.reverse) else ANALYTIC_DUBINS
     starts = np.array([[sx, sy, b] for b in start_bins], dtype=float)
     step_curve = 2 * sl * rmin / (rmin + v.circum)
@@ -219,16 +242,7 @@ def run_kinematic(grid: GridMap, start: Cell, goal: Cell, config: Any, car: bool
     status, end, parent, prim, pose, g, expansions, ctypes, csegs = out
     stats["expansions"] = int(expansions)
     if status in (EXHAUSTED, LIMIT):
-        best = _closest_reached(parent, pose, g, gx, gy, n_bins)
-        where = ""
-        if best is not None:
-            bx, by, bb = best
-            ahead = _block_text(grid, cm, v, bx + math.cos(bb * dtheta) * key, by + math.sin(bb * dtheta) * key, bb * dtheta)
-            where = (f"; the closest pose reached is {math.hypot(gx - bx, gy - by):.2f} m from the goal at cell "
-                     f"{_cell_of(grid, bx, by)}, where the next motions are blocked by {ahead}")
-        why = "searched every reachable state" if status == EXHAUSTED else f"stopped at max_expansions={config.max_expansions}"
-        return _fail(planner, f"no kinematic path for the {v.a * 2:g} x {v.b * 2:g} m footprint (margin "
-                              f"{config.margin:g} m, radius {rmin:g} m): {why} ({expansions} states){where}", stats)
+        return _fail(planner, _search_failure(grid, cm, v, config, status, expansions, (parent, pose, g), gx, gy), stats)
     nodes, segments = _reconstruct(int(end), parent, prim, pose, prims, n_bins)
     if status == FOUND_ANALYTIC:
         from agv_aco.planners.kinematic.curves import sample_word

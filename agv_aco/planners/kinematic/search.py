@@ -123,7 +123,7 @@ def curve_clear(up, lower, upper, l, poses, a, b, radius, margin):
 
 
 @numba.njit(cache=True)
-def _curve(mode, x, y, t, gx, gy, gt, rmin):
+def curve_word(mode, x, y, t, gx, gy, gt, rmin):
     if mode == ANALYTIC_RS:
         length, types, segs = reeds_shepp(x, y, t, gx, gy, gt, rmin)
     else:
@@ -145,7 +145,7 @@ def _heuristic(h2d, l, x, y, t, gx, gy, gt, analytic, rmin, curve_h):
     if not np.isfinite(h2d[j, i]):
         return np.inf
     if curve_h and analytic != ANALYTIC_NONE:
-        v = max(v, _curve(analytic, x, y, t, gx, gy, gt, rmin)[0])
+        v = max(v, curve_word(analytic, x, y, t, gx, gy, gt, rmin)[0])
     return v
 
 
@@ -205,7 +205,7 @@ def search(up, lower, upper, l, a, b, circum, margin, key, n_bins, samples, coun
                 target = gt
                 if goal_bin < 0:
                     target = math.atan2(gy - y, gx - x)
-                length, types, segs = _curve(analytic, x, y, t, gx, gy, target, rmin)
+                length, types, segs = curve_word(analytic, x, y, t, gx, gy, target, rmin)
                 pts, _ = sample_word(x, y, t, types, segs, rmin, step_curve)
                 if curve_clear(up, lower, upper, l, pts, a, b, circum, margin):
                     ctypes[:] = types

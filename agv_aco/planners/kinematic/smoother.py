@@ -12,7 +12,7 @@ import numpy as np
 
 from agv_aco.planners.kinematic.collision import CollisionMap
 from agv_aco.planners.kinematic.curves import sample_word
-from agv_aco.planners.kinematic.search import _curve, curve_clear
+from agv_aco.planners.kinematic.search import curve_clear, curve_word
 
 TRIES = 8
 
@@ -41,7 +41,7 @@ def smooth(cm: CollisionMap, v, nodes: list, segments: list, analytic: int, rmin
             j = i + gap
             x, y, t = nodes[i]
             gx, gy, gt = nodes[j]
-            length, types, segs = _curve(analytic, x, y, t, gx, gy, gt, rmin)
+            length, types, segs = curve_word(analytic, x, y, t, gx, gy, gt, rmin)
             if length < prefix[j] - prefix[i] - 1e-9:
                 pts, dirs = sample_word(x, y, t, types, segs, rmin, step)
                 if curve_clear(cm.up, cm.lower, cm.upper, cm.cell_size, pts, v.a, v.b, v.circum, v.margin):
