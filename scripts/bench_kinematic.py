@@ -1,10 +1,12 @@
 """Kinematic planners: curve lengths against OMPL, speed on the nav2 depot map, and 1-cell warehouse aisles.
 
-    python scripts/bench_kinematic.py [--pairs 10000] [--repeats 5] [--tasks 12] [--figure docs/figures/kinematic-depot.png]
+    python scripts/bench_kinematic.py [--pairs 10000] [--repeats 5] [--tasks 12] [--bench-dir ../shared/benchmarks]
+                                      [--figure docs/figures/kinematic-depot.png]
 
 1. Reeds-Shepp and Dubins lengths of agv_aco.planners.kinematic.curves against OMPL 2.0.1's spaces on
    ``--pairs`` seeded random pose pairs (radius 1, poses in [-5, 5]^2): the largest difference.
-2. Speed on ../shared/benchmarks/ros/depot.yaml (0.05 m): a 75 m route as three legs between far corners of
+2. Speed on BENCH_DIR/ros/depot.yaml (0.05 m; only with ``--bench-dir ../shared/benchmarks``: the tests/data subset has no
+   ROS map, so a clone without ../shared skips this part and says so): a 75 m route as three legs between far corners of
    the depot (its longest single queries are about 30 m), each leg planned by lattice, hybrid-astar (forward,
    and with reverse) and, side by side, today's footprint-aware A* (astar:footprint=0.9x0.6); median of
    ``--repeats`` warm runs per leg, summed over the legs.
@@ -32,7 +34,11 @@ from agv_aco.planners import plan, warm_up
 from agv_aco.planners.kinematic.curves import dubins_length, reeds_shepp_length
 
 ROOT = Path(__file__).resolve().parents[1]
-DEPOT = ROOT.parent / "shared" / "benchmarks" / "ros" / "depot.yaml"
+sys.path.insert(0, str(ROOT / "scripts"))
+from script_paths import add_bench_dir  # noqa: E402
+
+#: the depot map, under --bench-dir (set in main)
+DEPOT = Path("ros") / "depot.yaml"
 #: the 75 m route on the depot (map frame, m): three legs between its far corners
 ROUTE = [(1.5, 1.5), (28.5, 13.8), (1.5, 13.8), (28.5, 1.5)]
 PLANNERS = {
@@ -71,7 +77,7 @@ def curves_vs_ompl(n: int) -> None:
 
 def depot_speed(repeats: int) -> None:
     if not DEPOT.is_file():
-        print(f"no depot map at {DEPOT}; skipping the speed table")
+        print(f"no depot map at {DEPOT} (pass --bench-dir ../shared/benchmarks); skipping the speed table")
         return
     g = load_map(DEPOT)
     legs = [(world_to_cell(g, *p), world_to_cell(g, *q)) for p, q in zip(ROUTE[:-1], ROUTE[1:], strict=True)]
@@ -161,11 +167,14 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--tasks", type=int, default=12)
     ap.add_argument("--figure", default=None, help="write the depot figure here (PNG)")
+    add_bench_dir(ap)
     args = ap.parse_args()
+    global DEPOT
+    DEPOT = Path(args.bench_dir) / "ros" / "depot.yaml"
     curves_vs_ompl(args.pairs)
     depot_speed(args.repeats)
     warehouse_tasks(args.tasks)
-    if args.figure:
+    if args.figure and DEPOT.is_file():
         figure(args.figure)
     return 0
 

@@ -106,14 +106,14 @@ def test_show_drives_evaluates_run_too(tmp_path, capsys, monkeypatch) -> None:
 def test_a_policy_that_train_wrote_drives(tmp_path, capsys, monkeypatch) -> None:
     import tempfile
 
-    scratch = tmp_path / "tmp"  # stable-baselines3's logger folder lands here, not in the system temp folder
+    scratch = tmp_path / "tmp"  # the temp folder during training: stable-baselines3 must leave nothing here
     scratch.mkdir()
     monkeypatch.setattr(tempfile, "tempdir", str(scratch))
     model = tmp_path / "m.zip"
     assert main(["train", "--out", str(model), "--timesteps", "64", "--n-envs", "1", "--n-steps", "32", "--batch-size",
                  "32", "--eval-freq", "0", "--quiet"]) == 0
     capsys.readouterr()
-    assert any(p.name.startswith("SB3-") for p in scratch.iterdir())  # the logger folder went to the scratch
+    assert not any(p.name.startswith("SB3-") for p in scratch.iterdir())  # train's logger writes no folder at all
     code = main(["drive", "default", "--planner", f"ppo:{model}", "--start", "0,0", "--goal", "4,4", "--json",
                  "--env", "time_limit=5"])
     captured = capsys.readouterr()
