@@ -41,16 +41,6 @@ def _task_region(grid: GridMap) -> tuple[np.ndarray, np.ndarray]:
     return rows, cols
 
 
-def _task_region(grid: GridMap) -> tuple[np.ndarray, np.ndarray]:
-    """The cells of the largest connected region; a region of fewer than 2 cells (no task with start != goal) is refused."""
-    rows, cols = np.nonzero(largest_region(grid))
-    if len(rows) < 2:
-        raise ValueError(f"map {grid.name or 'given'} ({grid.height}x{grid.width}): its largest connected region has "
-                         f"{len(rows)} free cell(s), so every task would start on its goal; give a map with two "
-                         "connected free cells")
-    return rows, cols
-
-
 def corner_task(grid: GridMap) -> Task:
     """The free cells nearest (Euclidean) the top-left and bottom-right corners, in the largest connected region.
 
