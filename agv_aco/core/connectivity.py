@@ -74,6 +74,12 @@ def connected_region(grid: GridMap, cell: Cell, corner_cutting: bool = False) ->
     return (label >= 0).reshape(grid.shape)
 
 
+def region_labels(grid: GridMap, corner_cutting: bool = False) -> np.ndarray:
+    """(H*W,) int64 connected-region label of every cell, -1 on obstacles; regions are numbered in row-major order
+    of their first cell. Without corner cutting, 8-connected moves give the same regions as 4-connected ones."""
+    return _components(step_matrix(grid, corner_cutting), neighbour_table(grid), ~grid.occupancy.ravel())[0]
+
+
 def largest_region(grid: GridMap, corner_cutting: bool = False) -> np.ndarray:
     """Boolean (H, W) mask of the largest connected free region (the first in row-major order on ties)."""
     free = ~grid.occupancy.ravel()

@@ -49,34 +49,6 @@ def _all_goal_distances(nb: np.ndarray, goals: np.ndarray) -> np.ndarray:
     return d
 
 
-@numba.njit(cache=True)
-def components(nb: np.ndarray) -> np.ndarray:
-    """Connected-component label of every cell (-1 for a blocked cell: a row of -1 in ``nb``)."""
-    n = nb.shape[0]
-    label = np.full(n, -1, dtype=np.int32)
-    queue = np.empty(n, dtype=np.int32)
-    current = 0
-    for s in range(n):
-        if nb[s, 0] < 0 or label[s] >= 0:
-            continue
-        head, tail = 0, 1
-        queue[0] = s
-        label[s] = current
-        while head < tail:
-            u = queue[head]
-            head += 1
-            for k in range(1, nb.shape[1]):
-                v = nb[u, k]
-                if v < 0:
-                    break
-                if label[v] < 0:
-                    label[v] = current
-                    queue[tail] = v
-                    tail += 1
-        current += 1
-    return label
-
-
 def goal_distances(instance: FleetInstance) -> np.ndarray:
     """(K, H*W) int32 distances to each agent's goal (unit cost per move, -1 unreachable); cached on the instance."""
     cached = instance.__dict__.get("_goal_distances")

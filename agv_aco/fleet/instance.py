@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
+from agv_aco.core.connectivity import region_labels
 from agv_aco.core.grid import DIRECTION_COLS, DIRECTION_ROWS, Cell, GridMap
 from agv_aco.core.moves import step_matrix
-from agv_aco.fleet.distances import components
 from agv_aco.maps.io import MapFormatError, load_map, read_lines
 from agv_aco.maps.scenarios import read_scenarios, scenario_map_path
 from agv_aco.maps.warehouse import WarehouseLayout, layout_params, parse_warehouse, warehouse
@@ -53,8 +53,9 @@ def _neighbour_table(grid: GridMap, moves: int) -> np.ndarray:
     return grid.cached(("fleet-neighbours", moves), make)
 
 
-def _component_labels(grid: GridMap, moves: int) -> np.ndarray:
-    return grid.cached(("fleet-components", moves), lambda: components(_neighbour_table(grid, moves)))
+def _component_labels(grid: GridMap) -> np.ndarray:
+    """Connected-part labels of the cells, for moves=4 and moves=8 alike (diagonals never cut corners)."""
+    return grid.cached(("fleet-components",), lambda: region_labels(grid))
 
 
 def _check_moves(moves: object) -> int:
@@ -97,7 +98,7 @@ class FleetInstance:
                 if c in seen:
                     raise ValueError(f"agent {i} has the same {what} {c} as agent {seen[c]}: {what}s must be distinct")
                 seen[c] = i
-        label = _component_labels(self.grid, moves)
+        label = _component_labels(self.grid)
         w = self.grid.width
         for i, (s, g) in enumerate(zip(starts, goals, strict=True)):
             if label[s[0] * w + s[1]] != label[g[0] * w + g[1]]:
@@ -167,10 +168,10 @@ class FleetInstance:
                    f"{Path(path).name}:{k}")
 
 
-def _pairs(grid: GridMap, cells: np.ndarray, k: int, seed: int | None, moves: int) -> tuple[list[int], list[int]]:
+def _pairs(grid: GridMap, cells: np.ndarray, k: int, seed: int | None) -> tuple[list[int], list[int]]:
     """``k`` distinct starts among ``cells`` and distinct goals among ``cells`` in each start's connected part."""
     rng = np.random.default_rng(seed)
-    label = _component_labels(grid, moves)
+    label = _component_labels(grid)
     starts = [int(s) for s in rng.permutation(cells)[:k]]
     pools = {int(c): rng.permutation(cells[label[cells] == c]) for c in np.unique(label[starts])}
     used = dict.fromkeys(pools, 0)
@@ -192,7 +193,7 @@ def random_instance(grid: GridMap, agents: int, seed: int, moves: int = 4) -> Fl
     k = check_int("agents", agents, 1, MAX_AGENTS)
     if k > free.size:
         raise ValueError(f"agents={k} but the map has only {free.size} free cells")
-    starts, goals = _pairs(grid, free, k, seed, moves)
+    starts, goals = _pairs(grid, free, k, seed)
     return FleetInstance(grid, tuple(grid.cell(int(s)) for s in starts), tuple(grid.cell(g) for g in goals), moves,
                          f"{grid.name or 'map'}-random-{k}-seed{seed}")
 
@@ -234,6 +235,6 @@ def warehouse_instance(spec_or_layout: WarehouseLayout | str | GridMap, agents: 
     cells = beside_shelves(grid, border)
     if k > cells.size:
         raise ValueError(f"agents={k} but {grid.name or 'the warehouse'} has only {cells.size} cells beside shelves")
-    starts, goals = _pairs(grid, cells, k, seed, moves)
+    starts, goals = _pairs(grid, cells, k, seed)
     return FleetInstance(grid, tuple(grid.cell(int(s)) for s in starts), tuple(grid.cell(g) for g in goals), moves,
                          f"{grid.name or 'warehouse'}-{k}-seed{seed}")
