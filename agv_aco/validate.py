@@ -384,3 +384,40 @@ def replace_fields(obj: Any, changes: Mapping[str, Any], what: str = "this") -> 
 def field_docs(cls: Any) -> dict[str, str]:
     """Field name -> its one-line doc (for ``--help`` texts and ``agv-aco planners``)."""
     return {f.name: f.metadata.get("doc", "") for f in dataclasses.fields(cls)}
+
+
+class Configured:
+    """A registered name with a base config (a frozen dataclass of :func:`option` fields): the planners' and the fleet
+    solvers' registry entries share it. A subclass is a dataclass with ``name`` and ``config`` fields and sets
+    ``KIND`` (``"planner"``, ``"fleet solver"``), the word its messages name it by."""
+
+    KIND = "entry"
+    name: str
+    config: Any
+
+    @property
+    def defaults(self) -> dict[str, Any]:
+        """Option name -> default value, in the config's field order."""
+        return {f.name: getattr(self.config, f.name) for f in dataclasses.fields(self.config)}
+
+    @property
+    def docs(self) -> dict[str, str]:
+        """Option name -> its one-line doc."""
+        return field_docs(type(self.config))
+
+    def configure(self, options: Mapping[str, Any]) -> Any:
+        """The base config with ``options`` replaced (checked: unknown names and bad values raise ValueError)."""
+        return replace_fields(self.config, options, what=f"{self.KIND} {self.name!r}") if options else self.config
+
+    def parse(self, texts: Mapping[str, str]) -> dict[str, Any]:
+        """Command-line option text -> typed values by the config's rules (``corner_cutting=flase`` is an error)."""
+        return parse_fields(type(self.config), texts, what=f"{self.KIND} {self.name!r}")
+
+    def spec_options(self, spec: str, texts: Mapping[str, str]) -> dict[str, Any]:
+        """The typed and checked options of ``spec`` (its ``key=value`` texts split off); errors name the spec."""
+        try:
+            options = self.parse(texts)
+            self.configure(options)
+        except ValueError as exc:
+            raise ValueError(f"bad spec {spec!r}: {exc}") from None
+        return options

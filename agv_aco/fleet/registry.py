@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -21,7 +21,7 @@ from agv_aco.fleet.instance import FleetInstance
 from agv_aco.fleet.metrics import summarize
 from agv_aco.fleet.result import FleetResult
 from agv_aco.specs import parse_spec
-from agv_aco.validate import check_int, check_real, field_docs, parse_fields, replace_fields, show
+from agv_aco.validate import Configured, check_int, check_real, show
 
 FleetRun = Callable[[FleetInstance, Any, int, float], FleetResult]
 #: the longest time limit :func:`solve` accepts (seconds: one day)
@@ -31,7 +31,7 @@ MAX_SEED = 2**63 - 1
 
 
 @dataclass(frozen=True)
-class SolverInfo:
+class SolverInfo(Configured):
     """A registered fleet solver: its function, base config (options and defaults), and whether it takes a seed."""
 
     name: str
@@ -39,24 +39,7 @@ class SolverInfo:
     config: Any
     seeded: bool
     description: str
-
-    @property
-    def defaults(self) -> dict[str, Any]:
-        """Option name -> default value, in the config's field order."""
-        return {f.name: getattr(self.config, f.name) for f in dataclasses.fields(self.config)}
-
-    @property
-    def docs(self) -> dict[str, str]:
-        """Option name -> its one-line doc."""
-        return field_docs(type(self.config))
-
-    def configure(self, options: Mapping[str, Any]) -> Any:
-        """The base config with ``options`` replaced (unknown names and bad values raise ValueError)."""
-        return replace_fields(self.config, options, what=f"fleet solver {self.name!r}") if options else self.config
-
-    def parse(self, texts: Mapping[str, str]) -> dict[str, Any]:
-        """Command-line option text -> typed values by the config's rules."""
-        return parse_fields(type(self.config), texts, what=f"fleet solver {self.name!r}")
+    KIND = "fleet solver"
 
 
 _REGISTRY: dict[str, SolverInfo] = {}
@@ -84,13 +67,7 @@ def solver_info(name: str) -> SolverInfo:
 def parse_solver_spec(spec: str) -> tuple[str, dict[str, Any]]:
     """``"pp:router=aco-improved"`` -> ``("pp", {"router": "aco-improved"})``: name checked, values typed and checked."""
     name, texts = parse_spec(spec)
-    info = solver_info(name)
-    try:
-        options = info.parse(texts)
-        info.configure(options)
-    except ValueError as exc:
-        raise ValueError(f"bad spec {spec!r}: {exc}") from None
-    return name, options
+    return name, solver_info(name).spec_options(spec, texts)
 
 
 def check_time_limit(value: Any) -> float:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,14 +26,14 @@ from agv_aco.core.grid import Cell, GridMap, direction_label
 from agv_aco.maps.catalog import resolve_map
 from agv_aco.planners.result import PlanResult
 from agv_aco.specs import parse_spec
-from agv_aco.validate import check_seed, parse_fields, replace_fields
+from agv_aco.validate import Configured, check_seed
 
 PlannerRun = Callable[[GridMap, Cell, Cell, Any, Any], PlanResult]
 PlannerLimits = Callable[[Any, GridMap], None]
 
 
 @dataclass(frozen=True)
-class PlannerInfo:
+class PlannerInfo(Configured):
     """A registered planner: its function, its base config (options and defaults), whether it takes a seed, and its
     limits check (None: no limits)."""
 
@@ -43,24 +43,12 @@ class PlannerInfo:
     seeded: bool
     description: str
     limits: PlannerLimits | None = None
+    KIND = "planner"
 
     def check_limits(self, config: Any, grid: GridMap) -> None:
         """Raise ValueError when a run of ``config`` on ``grid`` would exceed the planner's work or memory limits."""
         if self.limits is not None:
             self.limits(config, grid)
-
-    @property
-    def defaults(self) -> dict[str, Any]:
-        """Option name -> default value, in the config's field order."""
-        return {f.name: getattr(self.config, f.name) for f in dataclasses.fields(self.config)}
-
-    def configure(self, options: Mapping[str, Any]) -> Any:
-        """The base config with ``options`` replaced (checked: unknown names and bad values raise ValueError)."""
-        return replace_fields(self.config, options, what=f"planner {self.name!r}") if options else self.config
-
-    def parse(self, texts: Mapping[str, str]) -> dict[str, Any]:
-        """Command-line option text -> typed values by the config's rules (``corner_cutting=flase`` is an error)."""
-        return parse_fields(type(self.config), texts, what=f"planner {self.name!r}")
 
 
 _REGISTRY: dict[str, PlannerInfo] = {}
@@ -92,13 +80,7 @@ def planner_info(name: str) -> PlannerInfo:
 def parse_planner_spec(spec: str) -> tuple[str, dict[str, Any]]:
     """``"aco-improved:ants=80"`` -> ``("aco-improved", {"ants": 80})``: the name checked, the values typed and checked."""
     name, texts = parse_spec(spec)
-    info = planner_info(name)
-    try:
-        options = info.parse(texts)
-        info.configure(options)
-    except ValueError as exc:
-        raise ValueError(f"bad spec {spec!r}: {exc}") from None
-    return name, options
+    return name, planner_info(name).spec_options(spec, texts)
 
 
 def plan(grid: GridMap | str | os.PathLike, start: Cell, goal: Cell, planner: str = "astar", seed: Any = None,
