@@ -69,6 +69,23 @@ def _blocked_dead_end(u: int, deg: np.ndarray, occ_now: np.ndarray, goals: np.nd
     return deg[u] == 1 and a >= 0 and goals[a] == u
 
 
+@numba.njit(cache=True, inline="always")
+def _ways_on(v_puller: int, v_pusher: int, nb: np.ndarray, deg: np.ndarray, occ_now: np.ndarray,
+             goals: np.ndarray) -> tuple[int, int]:
+    """How many ways lead on from ``v_puller`` (not back to ``v_pusher``, not into a blocked dead end), and the last."""
+    n = deg[v_puller]
+    tmp = -1
+    for k in range(1, nb.shape[1]):
+        u = nb[v_puller, k]
+        if u < 0:
+            break
+        if u == v_pusher or _blocked_dead_end(u, deg, occ_now, goals):
+            n -= 1
+        else:
+            tmp = u
+    return n, tmp
+
+
 @numba.njit(cache=True)
 def _swap_required(pusher: int, puller: int, v_pusher0: int, v_puller0: int, nb: np.ndarray, deg: np.ndarray,
                    dist: np.ndarray, occ_now: np.ndarray, goals: np.ndarray) -> bool:
@@ -77,16 +94,7 @@ def _swap_required(pusher: int, puller: int, v_pusher0: int, v_puller0: int, nb:
     steps = 0
     while dist[pusher, v_puller] < dist[pusher, v_pusher] and steps < nb.shape[0]:
         steps += 1
-        n = deg[v_puller]
-        tmp = -1
-        for k in range(1, nb.shape[1]):
-            u = nb[v_puller, k]
-            if u < 0:
-                break
-            if u == v_pusher or _blocked_dead_end(u, deg, occ_now, goals):
-                n -= 1
-            else:
-                tmp = u
+        n, tmp = _ways_on(v_puller, v_pusher, nb, deg, occ_now, goals)
         if n >= 2:
             return False  # a way round: no swap needed
         if n <= 0:
@@ -104,16 +112,7 @@ def _swap_possible(v_pusher0: int, v_puller0: int, nb: np.ndarray, deg: np.ndarr
     steps = 0
     while v_puller != v_pusher0 and steps < nb.shape[0]:
         steps += 1
-        n = deg[v_puller]
-        tmp = -1
-        for k in range(1, nb.shape[1]):
-            u = nb[v_puller, k]
-            if u < 0:
-                break
-            if u == v_pusher or _blocked_dead_end(u, deg, occ_now, goals):
-                n -= 1
-            else:
-                tmp = u
+        n, tmp = _ways_on(v_puller, v_pusher, nb, deg, occ_now, goals)
         if n >= 2:
             return True
         if n <= 0:
