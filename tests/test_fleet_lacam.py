@@ -186,3 +186,16 @@ def test_lns_refinement_keeps_solutions_valid_and_never_worse(moves: int) -> Non
     assert check_solution(inst, paths) == []
     assert sum_of_loss(paths, inst.goals) == stats["lns_sum_of_loss"]
     assert stats["lns_sum_of_loss"] < first.stats["sum_of_loss"] == stats["lns_start_sum_of_loss"]
+
+
+def test_lns_chains_in_threads_keep_solutions_valid_and_never_worse() -> None:
+    grid = FleetInstance.from_scen(MOVINGAI / "scen" / "room-32-32-4-random-1.scen", 1).grid
+    inst = random_instance(grid, 150, seed=11)
+    r = solve(inst, "lacam", time_limit=1.5, seed=3, lns_threads=3)
+    _valid(inst, r)  # solve() ran the checker too
+    st = r.stats
+    assert st["lns_threads"] == 3 and st["lns_start"] in ("lacam", "repair") and st["lns_iterations"] > 0
+    assert st["sum_of_loss"] == st["lns_sum_of_loss"] <= st["lns_start_sum_of_loss"]
+    assert st["lns_sum_of_loss"] <= st["first_sum_of_loss"]
+    with pytest.raises(ValueError, match="lns_threads"):
+        solve(inst, "lacam", time_limit=1.0, lns_threads=0)

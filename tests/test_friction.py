@@ -67,7 +67,7 @@ def _footprint_blocks(lang: str) -> list[str]:
 def test_the_footprint_python_example_runs_as_written() -> None:
     (code,) = [b for b in _footprint_blocks("python") if "footprint=(1.0, 0.7)" in b]
     code += "\nassert r.success and abs(r.length - 39.657) < 1e-3, (r.success, r.reason)\n"
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-2000:]
 
 

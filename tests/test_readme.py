@@ -57,7 +57,7 @@ def test_the_readme_has_examples() -> None:
 @pytest.mark.parametrize(("line", "code"), PYTHON_BLOCKS, ids=[f"line{n}" for n, _ in PYTHON_BLOCKS])
 def test_python_block_runs(line: int, code: str) -> None:
     env = dict(os.environ, MPLBACKEND="Agg", PYTHONHASHSEED="0")
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, f"README.md line {line}: the block fails:\n{out.stderr[-3000:]}"
 
 

@@ -14,6 +14,7 @@ never a crash.
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass
 
@@ -60,6 +61,8 @@ LACAM_STAR_SHARE = 0.25
 LACAM_STAR_PATIENCE = 0.05
 #: kernel iterations between two looks at the clock: grown while a chunk takes under CHUNK_SECONDS
 CHUNK_SECONDS = 0.02
+#: with lns_threads > 1, the chains run this long between two comparisons (the worse ones then take the best's paths)
+LNS_SYNC_SECONDS = 0.5
 
 
 @dataclass(frozen=True)
@@ -72,6 +75,8 @@ class LacamConfig:
     refine: str = option("lns", Choice("lns", "none"), "lns: also replan a few agents at a time (space-time A*) until the "
                                                       "time limit, keeping what lowers the sum of loss")
     lns_size: int = option(4, Int(2, 128), "agents replanned together by one refinement step")
+    lns_threads: int = option(2, Int(1, 64), "lns: chains refined at once, one per thread (each kept step not worse); "
+                                             "every LNS_SYNC_SECONDS the others restart from the best")
     repair: bool = option(True, Bool(), "lns: a second start beside LaCAM's, prioritized planning with soft collisions "
                                         "repaired by LNS (MAPF-LNS2); the LNS refines the better of the two")
     repair_share: float = option(0.35, Real(0.0, 1.0), "the most of the time left after LaCAM* that the repair may take")
@@ -193,12 +198,42 @@ def _loss(paths: np.ndarray, goals: np.ndarray) -> int:
 
 def _improve(instance: FleetInstance, config: LacamConfig, configs: np.ndarray, dist: np.ndarray, nb: np.ndarray,
              starts: np.ndarray, goals: np.ndarray, rng: np.ndarray, deadline: float, stats: dict) -> np.ndarray:
-    """The repair's start (within ``repair_share`` of the time left) when it beats LaCAM's, then LNS until ``deadline``."""
+    """The repair's start (within ``repair_share`` of the time left) when it beats LaCAM's, then LNS until ``deadline``.
+    With ``lns_threads`` > 1 the repair runs in a thread while the LNS already refines LaCAM's start, and the repaired
+    start is taken only when it beats that refined one."""
     if config.repair and config.repair_share > 0:
         now = time.perf_counter()
-        configs = _better_start(instance, config, configs, dist, nb, starts, goals, rng,
-                                now + config.repair_share * (deadline - now), stats)
+        until = now + config.repair_share * (deadline - now)
+        if config.lns_threads > 1:
+            configs = _repair_beside_lns(instance, config, configs, dist, nb, starts, goals, rng, until, stats)
+        else:
+            configs = _better_start(instance, config, configs, dist, nb, starts, goals, rng, until, stats)
     return _refine(instance, config, configs, dist, nb, starts, goals, rng, deadline, stats)
+
+
+def _repair_beside_lns(instance: FleetInstance, config: LacamConfig, configs: np.ndarray, dist: np.ndarray,
+                       nb: np.ndarray, starts: np.ndarray, goals: np.ndarray, rng: np.ndarray, until: float,
+                       stats: dict) -> np.ndarray:
+    """The repair (in a thread, its own rng) and one LNS chain on LaCAM's start (here) until the repair ends; the
+    repaired configurations when they beat the chain's, else the chain's (``stats["lns_start"]`` says which)."""
+    n = instance.grid.n_cells
+    if 4 * configs.shape[0] * n * 5 / MB > config.max_memory_mb - distance_bytes(instance) / MB:
+        return _better_start(instance, config, configs, dist, nb, starts, goals, rng, until, stats)
+    size = min(config.lns_size, instance.n_agents)
+    chain = _Chain(np.ascontiguousarray(configs.T), goals, n, size, seed_state(int(rng[0] >> np.uint64(1)) + 97))
+    got: list[np.ndarray] = []
+    worker = threading.Thread(target=lambda: got.append(_better_start(instance, config, configs, dist, nb, starts, goals,
+                                                                       rng, until, stats)))
+    worker.start()
+    args = (size, dist, nb, starts, goals, instance.grid.width, instance.moves == 8, 50 * n * configs.shape[0])
+    while worker.is_alive():
+        _run_chain(chain, args, min(time.perf_counter() + 0.02, until + 1.0), None)
+    worker.join()
+    stats["_pre_counters"] = chain.counters.copy()
+    if stats.get("lns_start") == "repair" and _loss(np.ascontiguousarray(got[0].T), goals) < chain.loss():
+        return got[0]
+    stats["lns_start"] = "lacam"
+    return np.ascontiguousarray(chain.paths.T)
 
 
 def _better_start(instance: FleetInstance, config: LacamConfig, configs: np.ndarray, dist: np.ndarray, nb: np.ndarray,
@@ -225,47 +260,95 @@ def _better_start(instance: FleetInstance, config: LacamConfig, configs: np.ndar
     return configs
 
 
+class _Chain:
+    """One LNS chain's solution (paths, per-agent loss, occupancy) and its own search scratch, rng and counters."""
+
+    def __init__(self, paths: np.ndarray, goals: np.ndarray, n: int, size: int, rng: np.ndarray) -> None:
+        k, horizon = paths.shape
+        states = n * horizon
+        self.paths = paths.copy()
+        at = paths == goals[:, None]
+        self.arrival = (~(at[:, :-1] & at[:, 1:])).sum(axis=1).astype(np.int64)  # each agent's loss
+        self.occ = np.empty((horizon, n), dtype=np.int32)
+        fill_occupancy(self.paths, self.occ)
+        self.stamp = np.zeros(states, dtype=np.int32)
+        self.parent = np.empty(states, dtype=np.int32)
+        self.gbest = np.empty(states, dtype=np.int32)
+        self.gen = np.zeros(1, dtype=np.int64)
+        self.backup = np.empty((size, horizon), dtype=np.int32)
+        self.counters = np.zeros(5, dtype=np.int64)  # iterations, accepted, improved, A* expansions, A* searches
+        self.weights = np.ones(3)  # random, agent-based, map-based neighbourhoods
+        self.rng = rng
+        self.chunk = 1
+
+    def loss(self) -> int:
+        return int(self.arrival.sum())
+
+    def take(self, other: _Chain) -> None:
+        """Continue from ``other``'s solution (its scratch, rng, weights and counters stay its own)."""
+        self.paths[:] = other.paths
+        self.arrival[:] = other.arrival
+        self.occ[:] = other.occ
+
+
+def _run_chain(chain: _Chain, args: tuple, until: float, iterations: int | None) -> None:
+    """LNS steps on ``chain`` until the clock passes ``until`` (or exactly ``iterations`` steps in all)."""
+    size, dist, nb, starts, goals, width, moves8, cap = args
+    while (chain.counters[0] < iterations) if iterations is not None else (time.perf_counter() < until):
+        t_chunk = time.perf_counter()
+        n = chain.chunk if iterations is None else min(chain.chunk, iterations - int(chain.counters[0]))
+        lns_refine(n, size, chain.paths, chain.arrival, chain.occ, dist, nb, starts, goals, width, moves8, chain.rng,
+                   chain.stamp, chain.parent, chain.gbest, chain.gen, chain.backup, chain.counters, cap, chain.weights)
+        if time.perf_counter() - t_chunk < CHUNK_SECONDS and chain.chunk < 1 << 16:
+            chain.chunk *= 2
+
+
 def _refine(instance: FleetInstance, config: LacamConfig, configs: np.ndarray, dist: np.ndarray, nb: np.ndarray,
             starts: np.ndarray, goals: np.ndarray, rng: np.ndarray, deadline: float, stats: dict,
             iterations: int | None = None) -> np.ndarray:
-    """LNS on the first solution's paths until ``deadline`` (or for exactly ``iterations``); returns the best
-    configurations (T+1, K)."""
+    """LNS on the first solution's paths until ``deadline`` (or, one chain, for exactly ``iterations``); returns the
+    best configurations (T+1, K). With ``lns_threads`` > 1 (and a deadline) that many chains run in threads (the
+    kernel releases the GIL) and every LNS_SYNC_SECONDS each worse chain continues from the best one."""
     k, n = instance.n_agents, instance.grid.n_cells
     horizon = configs.shape[0]
     states = n * horizon
-    need = (4 * horizon * n + 12 * states + 4 * k * horizon) / MB
+    threads = 1 if iterations is not None else config.lns_threads
+    need = threads * (4 * horizon * n + 12 * states + 4 * k * horizon) / MB
     room = config.max_memory_mb - distance_bytes(instance) / MB
     if need > room or states >= 2**31:
         stats["lns"] = f"skipped: its tables need {need:,.1f} MB, {room:,.1f} MB left of max_memory_mb"
         return configs
-    paths = np.ascontiguousarray(configs.T)
-    at = paths == goals[:, None]
-    arrival = (~(at[:, :-1] & at[:, 1:])).sum(axis=1).astype(np.int64)  # each agent's loss
-    occ = np.empty((horizon, n), dtype=np.int32)
-    fill_occupancy(paths, occ)
-    stamp = np.zeros(states, dtype=np.int32)
-    parent = np.empty(states, dtype=np.int32)
-    gbest = np.empty(states, dtype=np.int32)
-    gen = np.zeros(1, dtype=np.int64)
     size = min(config.lns_size, k)
-    backup = np.empty((size, horizon), dtype=np.int32)
-    counters = np.zeros(5, dtype=np.int64)  # iterations, accepted, improved, A* expansions, A* searches
-    weights = np.ones(3)  # random, agent-based, map-based neighbourhoods
-    chunk, start_loss = 1, _loss(paths, goals)
+    paths0 = np.ascontiguousarray(configs.T)
+    rngs = [rng] + [seed_state(int(rng[0] >> np.uint64(1)) + j) for j in range(1, threads)]
+    chains = [_Chain(paths0, goals, n, size, r) for r in rngs]
+    args = (size, dist, nb, starts, goals, instance.grid.width, instance.moves == 8, 50 * states)
+    start_loss = chains[0].loss()
+    syncs = 0
     t0 = time.perf_counter()
-    while (counters[0] < iterations) if iterations is not None else (time.perf_counter() < deadline):
-        t_chunk = time.perf_counter()
-        if iterations is not None:
-            chunk = min(chunk, iterations - int(counters[0]))
-        lns_refine(chunk, size, paths, arrival, occ, dist, nb, starts, goals, instance.grid.width, instance.moves == 8,
-                   rng, stamp, parent, gbest, gen, backup, counters, 50 * states, weights)
-        if time.perf_counter() - t_chunk < CHUNK_SECONDS and chunk < 1 << 16:
-            chunk *= 2
-    loss = _loss(paths, goals)
-    stats.update(lns_iterations=int(counters[0]), lns_accepted=int(counters[1]), lns_improved=int(counters[2]),
-                 lns_searches=int(counters[4]), lns_expansions=int(counters[3]),
+    if threads == 1:
+        _run_chain(chains[0], args, deadline, iterations)
+    else:
+        while time.perf_counter() < deadline:
+            until = min(time.perf_counter() + LNS_SYNC_SECONDS, deadline)
+            workers = [threading.Thread(target=_run_chain, args=(c, args, until, None)) for c in chains[1:]]
+            for w in workers:
+                w.start()
+            _run_chain(chains[0], args, until, None)
+            for w in workers:
+                w.join()
+            best = min(chains, key=_Chain.loss)
+            for c in chains:
+                if c.loss() > best.loss():
+                    c.take(best)
+                    syncs += 1
+    best = min(chains, key=_Chain.loss)
+    loss = best.loss()
+    total = np.sum([c.counters for c in chains], axis=0) + stats.pop("_pre_counters", 0)
+    stats.update(lns_iterations=int(total[0]), lns_accepted=int(total[1]), lns_improved=int(total[2]),
+                 lns_searches=int(total[4]), lns_expansions=int(total[3]), lns_threads=threads, lns_syncs=syncs,
                  lns_s=time.perf_counter() - t0, lns_start_sum_of_loss=start_loss, lns_sum_of_loss=loss)
-    return np.ascontiguousarray(paths.T) if loss <= start_loss else configs
+    return np.ascontiguousarray(best.paths.T) if loss <= start_loss else configs
 
 
 def refine_configs(instance: FleetInstance, configs: np.ndarray, seed: int, iterations: int,

@@ -166,7 +166,7 @@ def space_time_astar(i: int, start: int, goal: int, dist_i: np.ndarray, nb: np.n
     return gbest[found]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)  # nogil: lacam runs one chain per thread (lns_threads)
 def lns_refine(n_iters: int, size: int, paths: np.ndarray, arrival: np.ndarray, occ: np.ndarray, dist: np.ndarray,
                nb: np.ndarray, starts: np.ndarray, goals: np.ndarray, width: int, moves8: bool, rng: np.ndarray,
                stamp: np.ndarray, parent: np.ndarray, gbest: np.ndarray, gen_box: np.ndarray, backup: np.ndarray,

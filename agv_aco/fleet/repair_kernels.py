@@ -189,7 +189,7 @@ def soft_astar(start: int, goal: int, dist_i: np.ndarray, nb: np.ndarray, rev: n
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)  # nogil: lacam repairs in a thread beside its LNS
 def soft_plan_all(order: np.ndarray, first: int, last: int, paths: np.ndarray, cnt: np.ndarray, mv: np.ndarray,
                   dist: np.ndarray, nb: np.ndarray, rev: np.ndarray, starts: np.ndarray, goals: np.ndarray, width: int,
                   moves8: bool, weight: int, inflate: int, stamp: np.ndarray, parent: np.ndarray, best: np.ndarray,
@@ -309,7 +309,7 @@ def _near_collision(a: int, paths: np.ndarray, cnt: np.ndarray, nb: np.ndarray, 
     return m
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)  # nogil: lacam repairs in a thread beside its LNS
 def repair(n_iters: int, size: int, paths: np.ndarray, total_box: np.ndarray, cnt: np.ndarray, mv: np.ndarray,
            dist: np.ndarray, nb: np.ndarray, rev: np.ndarray, starts: np.ndarray, goals: np.ndarray, width: int,
            moves8: bool, weight: int, inflate: int, rng: np.ndarray, stamp: np.ndarray, parent: np.ndarray,

@@ -22,7 +22,7 @@ from agv_aco.fleet import FleetInstance, check_solution, parse_solver_spec, solv
 from agv_aco.fleet.warm import warm_up as fleet_warm_up
 from agv_aco.specs import split_specs
 from agv_aco.validate import check_int, output_file
-from envs.cli import fleet_exec, fleet_train
+from envs.cli import fleet_check, fleet_exec, fleet_train
 from envs.cli.fleet_common import (  # noqa: F401
     DEFAULT_SOLVER,
     _fmt,
@@ -60,6 +60,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     w.set_defaults(func=run_warm)
     fleet_train.add_parser(fleet_sub)  # `fleet train` (issue 26): shared-policy PPO
     fleet_exec.add_parsers(fleet_sub)  # fleet evaluate, fleet drive (physics)
+    fleet_check.add_parser(fleet_sub)  # fleet check: another solver's solution file
     for command in fleet_sub.choices.values():
         command.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                              help="show the Python traceback of an error")
