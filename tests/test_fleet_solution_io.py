@@ -6,12 +6,12 @@ from __future__ import annotations
 import json
 
 import pytest
+from test_fleet_cli import _map, _scen
 
 from agv_aco.fleet import FleetInstance, solve
 from agv_aco.fleet.solution_io import read_lacam_solution, read_lns_paths, read_solution
 from agv_aco.maps import resolve_map
 from envs.cli import main
-from tests.test_fleet_cli import _map, _scen
 
 ROWS = ["....", ".@..", "....", "...."]
 PAIRS = [((0, 0), (3, 3)), ((3, 3), (0, 0)), ((2, 0), (0, 3))]
