@@ -199,8 +199,8 @@ def _loss(paths: np.ndarray, goals: np.ndarray) -> int:
 def _improve(instance: FleetInstance, config: LacamConfig, configs: np.ndarray, dist: np.ndarray, nb: np.ndarray,
              starts: np.ndarray, goals: np.ndarray, rng: np.ndarray, deadline: float, stats: dict) -> np.ndarray:
     """The repair's start (within ``repair_share`` of the time left) when it beats LaCAM's, then LNS until ``deadline``.
-    With ``lns_threads`` > 1 the repair runs in a thread while the LNS already refines LaCAM's start, and the repaired
-    start is taken only when it beats that refined one."""
+    With ``lns_threads`` > 1 the repair runs in a thread while the LNS already refines LaCAM's start, which it
+    continues from when the repair fails or loses."""
     if config.repair and config.repair_share > 0:
         now = time.perf_counter()
         until = now + config.repair_share * (deadline - now)
@@ -215,7 +215,7 @@ def _repair_beside_lns(instance: FleetInstance, config: LacamConfig, configs: np
                        nb: np.ndarray, starts: np.ndarray, goals: np.ndarray, rng: np.ndarray, until: float,
                        stats: dict) -> np.ndarray:
     """The repair (in a thread, its own rng) and one LNS chain on LaCAM's start (here) until the repair ends; the
-    repaired configurations when they beat the chain's, else the chain's (``stats["lns_start"]`` says which)."""
+    repaired configurations when they beat LaCAM's start, else the chain's (``stats["lns_start"]`` says which)."""
     n = instance.grid.n_cells
     if 4 * configs.shape[0] * n * 5 / MB > config.max_memory_mb - distance_bytes(instance) / MB:
         return _better_start(instance, config, configs, dist, nb, starts, goals, rng, until, stats)
@@ -230,9 +230,9 @@ def _repair_beside_lns(instance: FleetInstance, config: LacamConfig, configs: np
         _run_chain(chain, args, min(time.perf_counter() + 0.02, until + 1.0), None)
     worker.join()
     stats["_pre_counters"] = chain.counters.copy()
-    if stats.get("lns_start") == "repair" and _loss(np.ascontiguousarray(got[0].T), goals) < chain.loss():
-        return got[0]
-    stats["lns_start"] = "lacam"
+    stats["lns_beside_repair_sum_of_loss"] = chain.loss()
+    if stats.get("lns_start") == "repair":  # it beat LaCAM's start: taken even when the chain is lower by now, since
+        return got[0]                        # the LNS goes lower from the repaired start (docs/fleet.md, by work)
     return np.ascontiguousarray(chain.paths.T)
 
 
