@@ -199,3 +199,14 @@ def test_lns_chains_in_threads_keep_solutions_valid_and_never_worse() -> None:
     assert st["lns_sum_of_loss"] <= st["first_sum_of_loss"]
     with pytest.raises(ValueError, match="lns_threads"):
         solve(inst, "lacam", time_limit=1.0, lns_threads=0)
+
+
+def test_lns_chains_are_cut_to_the_memory_budget_not_dropped() -> None:
+    inst = FleetInstance.from_scen(MOVINGAI / "scen" / "room-32-32-4-random-1.scen", 60)
+    roomy = solve(inst, "lacam", time_limit=1.0, seed=0, lns_threads=8)
+    tight = solve(inst, "lacam", time_limit=1.0, seed=0, lns_threads=8, max_memory_mb=3.0)
+    _valid(inst, roomy)
+    _valid(inst, tight)
+    assert roomy.stats["lns_threads"] == 8
+    assert 1 <= tight.stats["lns_threads"] < 8 and "lns" not in tight.stats  # fewer chains, but the LNS ran
+    assert tight.stats["lns_sum_of_loss"] <= tight.stats["first_sum_of_loss"]

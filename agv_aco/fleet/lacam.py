@@ -312,9 +312,10 @@ def _refine(instance: FleetInstance, config: LacamConfig, configs: np.ndarray, d
     k, n = instance.n_agents, instance.grid.n_cells
     horizon = configs.shape[0]
     states = n * horizon
-    threads = 1 if iterations is not None else config.lns_threads
-    need = threads * (4 * horizon * n + 12 * states + 4 * k * horizon) / MB
+    per_chain = (4 * horizon * n + 12 * states + 4 * k * horizon) / MB
     room = config.max_memory_mb - distance_bytes(instance) / MB
+    threads = 1 if iterations is not None else max(1, min(config.lns_threads, int(room // per_chain)))  # as many fit
+    need = threads * per_chain
     if need > room or states >= 2**31:
         stats["lns"] = f"skipped: its tables need {need:,.1f} MB, {room:,.1f} MB left of max_memory_mb"
         return configs
