@@ -31,11 +31,12 @@ import multiprocessing as mp
 import os
 import platform
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
 from typing import Any
+
+from script_paths import git_commit
 
 from agv_aco.fleet import FleetInstance, check_solution, solve, sum_of_loss, warehouse_instance
 from agv_aco.fleet.metrics import lower_bounds
@@ -171,13 +172,6 @@ def solvers_for(section: str) -> tuple[list[tuple[str, dict]], list[tuple[str, d
         return [("lacam", {}), ("lacam", {"anytime": False})], \
             [("lacam", {}), ("lacam", {"anytime": True}), ("lns", {"initial": "lacam"})]
     return [("lacam", {"anytime": False}), ("pibt", {})], [("lacam", {})]
-
-
-def git_commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def main() -> int:

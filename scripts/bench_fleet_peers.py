@@ -30,6 +30,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from script_paths import add_bench_dir, git_commit
+
 from agv_aco.fleet import FleetInstance, check_solution, parse_solver_spec, solve
 from agv_aco.fleet.metrics import lower_bounds, sum_of_loss
 from agv_aco.fleet.solution_io import read_lacam_solution, read_solution
@@ -104,16 +106,9 @@ def row_of(runs: list[dict[str, Any]], lb: int) -> dict[str, Any]:
             "median_wall_s": statistics.median(r["wall_s"] for r in runs)}
 
 
-def git_commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--bench-dir", default=str(ROOT / "tests" / "data"), help="folder with movingai/maps and movingai/scen")
+    add_bench_dir(ap)
     ap.add_argument("--maps", default=MAPS, help=f"comma-separated map names (default {MAPS})")
     ap.add_argument("--agents", type=int, default=200, help="the first K rows of each map's random-1 scen (default 200)")
     ap.add_argument("--time-limits", default="10", help="comma-separated budgets in seconds (default 10)")

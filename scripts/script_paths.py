@@ -51,6 +51,14 @@ def bench_folder(path: str | Path, sub: str = "movingai") -> Path:
     return p
 
 
+def git_commit() -> str:
+    """The checked-out commit (a record's manifest names the code that made it), or "unknown" outside git."""
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
 def export_commit(commit: str, folder: str | Path) -> Path:
     """The tree of a git commit, exported (``git archive``) into ``folder/ref``: a tree to run beside this one."""
     archive = Path(folder) / "ref.tar"

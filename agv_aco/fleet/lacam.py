@@ -38,7 +38,7 @@ from agv_aco.fleet.lacam_kernels import (
     backtrack,
     lacam_search,
 )
-from agv_aco.fleet.lns_kernels import fill_occupancy, lns_refine
+from agv_aco.fleet.lns_kernels import agent_losses, fill_occupancy, lns_refine
 from agv_aco.fleet.pibt_kernels import degrees, seed_state
 from agv_aco.fleet.registry import register_solver
 from agv_aco.fleet.repair import repair_solution, table_bytes
@@ -192,8 +192,7 @@ def run_lacam(instance: FleetInstance, config: LacamConfig, seed: int, deadline:
 
 def _loss(paths: np.ndarray, goals: np.ndarray) -> int:
     """Sum of loss of (K, T+1) flat paths."""
-    at = paths == goals[:, None]
-    return int((~(at[:, :-1] & at[:, 1:])).sum())
+    return int(agent_losses(paths, goals).sum())
 
 
 def _improve(instance: FleetInstance, config: LacamConfig, configs: np.ndarray, dist: np.ndarray, nb: np.ndarray,
@@ -201,39 +200,39 @@ def _improve(instance: FleetInstance, config: LacamConfig, configs: np.ndarray, 
     """The repair's start (within ``repair_share`` of the time left) when it beats LaCAM's, then LNS until ``deadline``.
     With ``lns_threads`` > 1 the repair runs in a thread while the LNS already refines LaCAM's start, which it
     continues from when the repair fails or loses."""
+    spent = None
     if config.repair and config.repair_share > 0:
         now = time.perf_counter()
         until = now + config.repair_share * (deadline - now)
         if config.lns_threads > 1:
-            configs = _repair_beside_lns(instance, config, configs, dist, nb, starts, goals, rng, until, stats)
+            configs, spent = _repair_beside_lns(instance, config, configs, dist, nb, starts, goals, rng, until, stats)
         else:
             configs = _better_start(instance, config, configs, dist, nb, starts, goals, rng, until, stats)
-    return _refine(instance, config, configs, dist, nb, starts, goals, rng, deadline, stats)
+    return _refine(instance, config, configs, dist, nb, starts, goals, rng, deadline, stats, spent=spent)
 
 
 def _repair_beside_lns(instance: FleetInstance, config: LacamConfig, configs: np.ndarray, dist: np.ndarray,
                        nb: np.ndarray, starts: np.ndarray, goals: np.ndarray, rng: np.ndarray, until: float,
-                       stats: dict) -> np.ndarray:
+                       stats: dict) -> tuple[np.ndarray, np.ndarray | None]:
     """The repair (in a thread, its own rng) and one LNS chain on LaCAM's start (here) until the repair ends; the
-    repaired configurations when they beat LaCAM's start, else the chain's (``stats["lns_start"]`` says which)."""
-    n = instance.grid.n_cells
-    if 4 * configs.shape[0] * n * 5 / MB > config.max_memory_mb - distance_bytes(instance) / MB:
-        return _better_start(instance, config, configs, dist, nb, starts, goals, rng, until, stats)
-    size = min(config.lns_size, instance.n_agents)
-    chain = _Chain(np.ascontiguousarray(configs.T), goals, n, size, seed_state(int(rng[0] >> np.uint64(1)) + 97))
+    repaired configurations when they beat LaCAM's start, else the chain's (``stats["lns_start"]`` says which), and
+    the chain's counters (None when no chain fitted in memory)."""
+    n, horizon = instance.grid.n_cells, configs.shape[0]
+    if _chain_mb(instance, horizon) > config.max_memory_mb - distance_bytes(instance) / MB:
+        return _better_start(instance, config, configs, dist, nb, starts, goals, rng, until, stats), None
+    args = _chain_args(instance, config, dist, nb, starts, goals, horizon)
+    chain = _Chain(np.ascontiguousarray(configs.T), goals, n, args[0], seed_state(int(rng[0] >> np.uint64(1)) + 97))
     got: list[np.ndarray] = []
     worker = threading.Thread(target=lambda: got.append(_better_start(instance, config, configs, dist, nb, starts, goals,
                                                                        rng, until, stats)))
     worker.start()
-    args = (size, dist, nb, starts, goals, instance.grid.width, instance.moves == 8, 50 * n * configs.shape[0])
     while worker.is_alive():
         _run_chain(chain, args, min(time.perf_counter() + 0.02, until + 1.0), None)
     worker.join()
-    stats["_pre_counters"] = chain.counters.copy()
     stats["lns_beside_repair_sum_of_loss"] = chain.loss()
     if stats.get("lns_start") == "repair":  # it beat LaCAM's start: taken even when the chain is lower by now, since
-        return got[0]                        # the LNS goes lower from the repaired start (docs/fleet.md, by work)
-    return np.ascontiguousarray(chain.paths.T)
+        return got[0], chain.counters        # the LNS goes lower from the repaired start (docs/fleet.md, by work)
+    return np.ascontiguousarray(chain.paths.T), chain.counters
 
 
 def _better_start(instance: FleetInstance, config: LacamConfig, configs: np.ndarray, dist: np.ndarray, nb: np.ndarray,
@@ -260,6 +259,19 @@ def _better_start(instance: FleetInstance, config: LacamConfig, configs: np.ndar
     return configs
 
 
+def _chain_mb(instance: FleetInstance, horizon: int) -> float:
+    """MB of one LNS chain's tables for (T+1) = ``horizon`` steps: occupancy, search scratch, paths."""
+    n, k = instance.grid.n_cells, instance.n_agents
+    return (4 * horizon * n + 12 * n * horizon + 4 * k * horizon) / MB
+
+
+def _chain_args(instance: FleetInstance, config: LacamConfig, dist: np.ndarray, nb: np.ndarray, starts: np.ndarray,
+                goals: np.ndarray, horizon: int) -> tuple:
+    """The arguments every chain of one refinement shares (see :func:`_run_chain`)."""
+    size = min(config.lns_size, instance.n_agents)
+    return size, dist, nb, starts, goals, instance.grid.width, instance.moves == 8, 50 * instance.grid.n_cells * horizon
+
+
 class _Chain:
     """One LNS chain's solution (paths, per-agent loss, occupancy) and its own search scratch, rng and counters."""
 
@@ -267,8 +279,7 @@ class _Chain:
         k, horizon = paths.shape
         states = n * horizon
         self.paths = paths.copy()
-        at = paths == goals[:, None]
-        self.arrival = (~(at[:, :-1] & at[:, 1:])).sum(axis=1).astype(np.int64)  # each agent's loss
+        self.arrival = agent_losses(paths, goals)  # each agent's loss
         self.occ = np.empty((horizon, n), dtype=np.int32)
         fill_occupancy(self.paths, self.occ)
         self.stamp = np.zeros(states, dtype=np.int32)
@@ -305,25 +316,25 @@ def _run_chain(chain: _Chain, args: tuple, until: float, iterations: int | None)
 
 def _refine(instance: FleetInstance, config: LacamConfig, configs: np.ndarray, dist: np.ndarray, nb: np.ndarray,
             starts: np.ndarray, goals: np.ndarray, rng: np.ndarray, deadline: float, stats: dict,
-            iterations: int | None = None) -> np.ndarray:
+            iterations: int | None = None, spent: np.ndarray | None = None) -> np.ndarray:
     """LNS on the first solution's paths until ``deadline`` (or, one chain, for exactly ``iterations``); returns the
     best configurations (T+1, K). With ``lns_threads`` > 1 (and a deadline) that many chains run in threads (the
-    kernel releases the GIL) and every LNS_SYNC_SECONDS each worse chain continues from the best one."""
-    k, n = instance.n_agents, instance.grid.n_cells
+    kernel releases the GIL) and every LNS_SYNC_SECONDS each worse chain continues from the best one. ``spent``: the
+    counters of LNS work done before (beside the repair), added to the stats."""
+    n = instance.grid.n_cells
     horizon = configs.shape[0]
     states = n * horizon
-    per_chain = (4 * horizon * n + 12 * states + 4 * k * horizon) / MB
+    per_chain = _chain_mb(instance, horizon)
     room = config.max_memory_mb - distance_bytes(instance) / MB
     threads = 1 if iterations is not None else max(1, min(config.lns_threads, int(room // per_chain)))  # as many fit
     need = threads * per_chain
     if need > room or states >= 2**31:
         stats["lns"] = f"skipped: its tables need {need:,.1f} MB, {room:,.1f} MB left of max_memory_mb"
         return configs
-    size = min(config.lns_size, k)
+    args = _chain_args(instance, config, dist, nb, starts, goals, horizon)
     paths0 = np.ascontiguousarray(configs.T)
     rngs = [rng] + [seed_state(int(rng[0] >> np.uint64(1)) + j) for j in range(1, threads)]
-    chains = [_Chain(paths0, goals, n, size, r) for r in rngs]
-    args = (size, dist, nb, starts, goals, instance.grid.width, instance.moves == 8, 50 * states)
+    chains = [_Chain(paths0, goals, n, args[0], r) for r in rngs]
     start_loss = chains[0].loss()
     syncs = 0
     t0 = time.perf_counter()
@@ -345,7 +356,7 @@ def _refine(instance: FleetInstance, config: LacamConfig, configs: np.ndarray, d
                     syncs += 1
     best = min(chains, key=_Chain.loss)
     loss = best.loss()
-    total = np.sum([c.counters for c in chains], axis=0) + stats.pop("_pre_counters", 0)
+    total = np.sum([c.counters for c in chains], axis=0) + (0 if spent is None else spent)
     stats.update(lns_iterations=int(total[0]), lns_accepted=int(total[1]), lns_improved=int(total[2]),
                  lns_searches=int(total[4]), lns_expansions=int(total[3]), lns_threads=threads, lns_syncs=syncs,
                  lns_s=time.perf_counter() - t0, lns_start_sum_of_loss=start_loss, lns_sum_of_loss=loss)

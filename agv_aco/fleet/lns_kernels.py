@@ -19,6 +19,12 @@ import numpy as np
 from agv_aco.fleet.pibt_kernels import rand01, rand_below
 
 
+def agent_losses(paths: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """Each agent's loss in (K, T+1) flat paths: its steps that are not a stay on its goal (int64, (K,))."""
+    at = paths == goals[:, None]
+    return (~(at[:, :-1] & at[:, 1:])).sum(axis=1).astype(np.int64)
+
+
 @numba.njit(cache=True)
 def fill_occupancy(paths: np.ndarray, occ: np.ndarray) -> None:
     """occ[t, paths[i, t]] = i for every agent and step (occ cleared first)."""

@@ -16,6 +16,7 @@ import time
 import numpy as np
 
 from agv_aco.fleet.instance import FleetInstance
+from agv_aco.fleet.lns_kernels import agent_losses
 from agv_aco.fleet.pp import precedence_order, shortest_route
 from agv_aco.fleet.repair_kernels import repair, reverse_columns, soft_plan_all
 
@@ -91,9 +92,8 @@ def repair_solution(instance: FleetInstance, dist: np.ndarray, nb: np.ndarray, s
         done = min(done + step, k)
         if time.perf_counter() - t_chunk < CHUNK_SECONDS:
             step *= 2
-    at = paths == goals[:, None]
     stats.update(repair_first_collisions=int(total), repair_plan_s=time.perf_counter() - t0,
-                 repair_first_sum_of_loss=int((~(at[:, :-1] & at[:, 1:])).sum()))
+                 repair_first_sum_of_loss=int(agent_losses(paths, goals).sum()))
     total_box = np.array([total], dtype=np.int64)
     t_repair = time.perf_counter()
     backup = np.empty((size, span), dtype=np.int32)

@@ -10,8 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from agv_aco.fleet import check_solution
-from agv_aco.fleet.metrics import lower_bounds, makespan, sum_of_costs, sum_of_loss
+from agv_aco.fleet import FleetResult, check_solution, summarize
 from agv_aco.fleet.solution_io import FORMATS, read_solution
 from agv_aco.validate import check_int, input_file
 from envs.cli.fleet_common import build_instance, check_moves
@@ -46,12 +45,11 @@ def run_check(args: argparse.Namespace) -> int:
     inst = build_instance(args.map, args.agents, args.seed, moves, args.scen)
     paths = read_solution(input_file(args.solution, "solution file"), args.format, inst.goals)
     conflicts = check_solution(inst, paths, following=args.following)
-    soc_lb, mk_lb = lower_bounds(inst)
-    loss = sum_of_loss(paths, inst.goals)
-    out = {"valid": not conflicts, "agents": inst.n_agents, "conflicts": len(conflicts),
-           "first_conflicts": [c.describe() for c in conflicts[:show]], "sum_of_costs": sum_of_costs(paths),
-           "sum_of_loss": loss, "makespan": makespan(paths), "sum_of_costs_lb": soc_lb, "makespan_lb": mk_lb,
-           "loss_ratio": loss / soc_lb if soc_lb else 1.0}
+    metrics = summarize(inst, FleetResult(True, args.format, paths))  # measured as given, conflicts or not
+    out = {"valid": not conflicts, "conflicts": len(conflicts), "first_conflicts": [c.describe() for c in conflicts[:show]],
+           **{key: metrics[key] for key in ("agents", "sum_of_costs", "sum_of_loss", "makespan", "sum_of_costs_lb",
+                                            "makespan_lb", "loss_ratio")}}
+    loss, soc_lb, mk_lb = out["sum_of_loss"], out["sum_of_costs_lb"], out["makespan_lb"]
     if args.json:
         print(json.dumps(out))
     else:
